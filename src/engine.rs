@@ -95,6 +95,24 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     pub fn new(y0: &[f64; N], method: Option<LyapunovMethod>, d0: f64) -> Self {
         let mut z = [0.0; NA];
         z[..N].copy_from_slice(y0);
+        let mut engine = Self {
+            z,
+            lyapunov_sum: 0.0,
+            lyapunov_time: 0.0,
+            integrator: Integrator::new(),
+            sample_phase: 0.0,
+            samples: Vec::new(),
+            samples_taken: 0,
+        };
+        engine.seed_perturbation(method, d0);
+        engine
+    }
+
+    /// Starts the Lyapunov estimate afresh from the current reference state: the
+    /// perturbation along the fixed direction of [`Engine::new`] (at separation `d0` for the
+    /// two-trajectory method, of unit length for the variational one), the sums at zero.
+    /// The reference trajectory is not touched.
+    pub fn seed_perturbation(&mut self, method: Option<LyapunovMethod>, d0: f64) {
         let p = Self::P;
         let mut v: Vec<f64> = (0..p).map(|i| 1.0 + 0.1 * i as f64).collect();
         if p >= 2 {
@@ -103,20 +121,13 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         }
         let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
         for i in 0..p {
-            z[N + i] = match method {
-                Some(LyapunovMethod::TwoTrajectory) => y0[i] + d0 * v[i] / norm,
+            self.z[N + i] = match method {
+                Some(LyapunovMethod::TwoTrajectory) => self.z[i] + d0 * v[i] / norm,
                 _ => v[i] / norm,
             };
         }
-        Self {
-            z,
-            lyapunov_sum: 0.0,
-            lyapunov_time: 0.0,
-            integrator: Integrator::new(),
-            sample_phase: 0.0,
-            samples: Vec::new(),
-            samples_taken: 0,
-        }
+        self.lyapunov_sum = 0.0;
+        self.lyapunov_time = 0.0;
     }
 
     /// A recorder output: with the recorder's outputs numbered from `base`, `columns`

@@ -2,7 +2,7 @@
 //! variable table [`GEAR_VARIABLES`].
 #![forbid(unsafe_code)]
 
-use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
+use crate::engine::{Dynamics, Engine, LyapunovMethod, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
 use crate::model::{
     state, Excitation, GearParameters, Loads, PairSystem, ReducedGear, TangentSystem, NA, NY,
 };
@@ -11,7 +11,7 @@ use crate::solver::SolverSettings;
 use crate::variable_table;
 use crate::variables::{
     bool_param, calc_param, concat_tables, int_output, int_param, real_input, real_output,
-    real_param, recorder_outputs, shown_in, ModelInfo, Range,
+    real_param, recorder_outputs, shown_in, tunable, ModelInfo, Range,
     Variability::{Fixed, Tunable},
     Variable,
 };
@@ -63,7 +63,7 @@ variable_table! {
     Adaptive = 28 => bool_param("adaptive", false, "Varying-step Gill (step doubling) instead of fixed substeps"),
     Tolerance = 29 => real_param("tolerance", 1e-8, None, Fixed, Range::closed(1e-14, 1e-2), "Local error tolerance of the varying-step Gill method"),
     LocateContacts = 30 => bool_param("locate_contacts", true, "Locate backlash-boundary crossings inside a substep and restart there"),
-    Lyapunov = 31 => int_param("lyapunov", 0, 0, 2, "Largest Lyapunov exponent: 0 off, 1 two-trajectory renormalisation, 2 variational"),
+    Lyapunov = 31 => tunable(int_param("lyapunov", 0, 0, 2, "Largest Lyapunov exponent: 0 off, 1 two-trajectory renormalisation, 2 variational; tunable: a change during the run restarts the estimate (sums at 0, fresh perturbation) from the current state")),
     LyapunovD0 = 32 => real_param("lyapunov_d0", 1e-4, None, Fixed, Range { min: crate::variables::Bound::Exclusive(0.0), max: crate::variables::Bound::Inclusive(1e-1) }, "Separation L0 of the two-trajectory method (22 dimensionless states)"),
     RecordPoincare = 33 => bool_param("record_poincare", false, "Record one Poincare sample per mesh period (phi = 0 mod 2 pi) into the poincare_* outputs; a communication step is then cut at each sample instant"),
     T1 = 40 => real_input("T1", TORQUE_T0, Some("N.m"), "Drive torque on pinion 1"),
@@ -449,7 +449,16 @@ impl Slave for GearSlave {
                 }
             }
             Some(StepsPerPeriod) => self.numerics.steps_per_period = value,
-            Some(Lyapunov) => self.numerics.lyapunov = value,
+            Some(Lyapunov) => {
+                // Tunable: switched on or to the other method during the run, the estimate
+                // restarts from the current state (the reference trajectory goes on
+                // untouched); switched off, the sums keep their values.
+                let method = LyapunovMethod::from_code(value);
+                if self.initialized && value != self.numerics.lyapunov && method.is_some() {
+                    self.engine.seed_perturbation(method, self.numerics.d0);
+                }
+                self.numerics.lyapunov = value
+            }
             _ => return,
         }
         self.after_set();

@@ -3,13 +3,13 @@
 //! validated against a model with known answers. Time unit: the inverse natural frequency.
 #![forbid(unsafe_code)]
 
-use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
+use crate::engine::{Dynamics, Engine, LyapunovMethod, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
 use crate::model::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 use crate::slave::{Reader, Slave, SlaveError, Writer};
 use crate::variable_table;
 use crate::variables::{
     bool_param, calc_param, concat_tables, int_output, int_param, real_output, real_param,
-    recorder_outputs, Bound, ModelInfo, Range,
+    recorder_outputs, tunable, Bound, ModelInfo, Range,
     Variability::{Fixed, Tunable},
     Variable,
 };
@@ -30,7 +30,7 @@ variable_table! {
     Adaptive = 7 => bool_param("adaptive", false, "Varying-step Gill (step doubling) instead of fixed substeps"),
     Tolerance = 8 => real_param("tolerance", 1e-8, None, Fixed, Range::closed(1e-14, 1e-2), "Local error tolerance of the varying-step Gill method"),
     LocateContacts = 9 => bool_param("locate_contacts", true, "Locate backlash-boundary crossings inside a substep and restart there"),
-    Lyapunov = 10 => int_param("lyapunov", 0, 0, 2, "Largest Lyapunov exponent: 0 off, 1 two-trajectory renormalisation, 2 variational"),
+    Lyapunov = 10 => tunable(int_param("lyapunov", 0, 0, 2, "Largest Lyapunov exponent: 0 off, 1 two-trajectory renormalisation, 2 variational; tunable: a change during the run restarts the estimate (sums at 0, fresh perturbation) from the current state")),
     LyapunovD0 = 11 => real_param("lyapunov_d0", 1e-4, None, Fixed, Range { min: Bound::Exclusive(0.0), max: Bound::Inclusive(1e-1) }, "Separation L0 of the two-trajectory method"),
     RecordPoincare = 12 => bool_param("record_poincare", false, "Record one Poincare sample per mesh period into the poincare_* outputs"),
     X = 20 => real_output("x", Some(0.0), None, "Dynamic transmission error, in units of the half backlash"),
@@ -231,7 +231,16 @@ impl Slave for SpurSlave {
     fn set_integer(&mut self, vr: u32, value: i32) {
         match SpurVar::from_vr(vr) {
             Some(SpurVar::StepsPerPeriod) => self.numerics.steps_per_period = value,
-            Some(SpurVar::Lyapunov) => self.numerics.lyapunov = value,
+            Some(SpurVar::Lyapunov) => {
+                // Tunable: switched on or to the other method during the run, the estimate
+                // restarts from the current state (the reference trajectory goes on
+                // untouched); switched off, the sums keep their values.
+                let method = LyapunovMethod::from_code(value);
+                if self.initialized && value != self.numerics.lyapunov && method.is_some() {
+                    self.engine.seed_perturbation(method, self.numerics.d0);
+                }
+                self.numerics.lyapunov = value
+            }
             _ => return,
         }
         self.after_set();

@@ -386,6 +386,14 @@ pub const fn int_param(
     }
 }
 
+/// The parameter `v`, tunable (settable between communication steps).
+pub const fn tunable(v: Variable) -> Variable {
+    Variable {
+        variability: Variability::Tunable,
+        ..v
+    }
+}
+
 /// Builds a fixed Boolean parameter.
 pub const fn bool_param(name: &'static str, start: bool, description: &'static str) -> Variable {
     Variable {

@@ -260,3 +260,76 @@ fn variational_exponent_is_independent_of_the_step_at_the_defaults() {
         );
     }
 }
+
+/// `lyapunov` is tunable: switched on during a run, the estimate starts afresh from the
+/// current state (sums at zero, a new perturbation) while the reference trajectory goes on
+/// bit for bit as if nothing had been set, and the exponent over the following window agrees
+/// with one computed from the start. This is what lets the harness skip λ₁ over transients
+/// and on periodic cells (`gearsim.plane`).
+#[test]
+fn switching_the_exponent_on_mid_run_keeps_the_trajectory_and_the_estimate() {
+    let case = |s: &mut GearSlave| {
+        s.set_real(GearVar::Omega as u32, 0.76);
+        s.set_real(GearVar::En as u32, 1.2);
+    };
+    let (transient, window) = (200usize, 1500usize);
+    for method in [TWO_TRAJECTORY, VARIATIONAL] {
+        let mut always = GearSlave::new();
+        let mut switched = GearSlave::new();
+        let mut never = GearSlave::new();
+        case(&mut always);
+        case(&mut switched);
+        case(&mut never);
+        always.set_integer(GearVar::Lyapunov as u32, method);
+        for s in [&mut always, &mut switched, &mut never] {
+            s.initialize().unwrap();
+        }
+        let h = always.get_real(GearVar::MeshPeriod as u32);
+        let read = |s: &GearSlave| {
+            (
+                s.get_real(GearVar::LyapunovSum as u32),
+                s.get_real(GearVar::LyapunovTime as u32),
+            )
+        };
+        let mut mark = (0.0, 0.0);
+        for k in 0..transient + window {
+            if k == transient {
+                mark = read(&always);
+                switched.set_integer(GearVar::Lyapunov as u32, method);
+                assert_eq!(read(&switched), (0.0, 0.0), "sums restart at zero");
+                // Setting the value it already has restarts nothing.
+                switched.do_step(h).unwrap();
+                let after_one = read(&switched);
+                switched.set_integer(GearVar::Lyapunov as u32, method);
+                assert_eq!(read(&switched), after_one);
+                always.do_step(h).unwrap();
+                never.do_step(h).unwrap();
+                continue;
+            }
+            for s in [&mut always, &mut switched, &mut never] {
+                s.do_step(h).unwrap();
+            }
+            assert_eq!(switched.state(), always.state(), "reference, period {k}");
+            assert_eq!(never.state(), always.state(), "reference, period {k}");
+        }
+        let (s1, t1) = read(&always);
+        let reference = (s1 - mark.0) / (t1 - mark.1);
+        let (s2, t2) = read(&switched);
+        assert!(
+            (t2 - (t1 - mark.1)).abs() < 1e-9 * t1,
+            "window {t2} vs {}",
+            t1 - mark.1
+        );
+        let fresh = s2 / t2;
+        eprintln!("method {method}: switched on at period {transient}: λ₁ = {fresh:.5}, from the start: {reference:.5}");
+        assert!(reference > 0.03, "chaotic set: λ₁ = {reference}");
+        assert!(
+            relative_difference(fresh, reference) < 0.05,
+            "method {method}: switched on {fresh} vs from the start {reference}"
+        );
+        // Switched off, the sums stay as they were.
+        switched.set_integer(GearVar::Lyapunov as u32, 0);
+        switched.do_step(h).unwrap();
+        assert_eq!(read(&switched), (s2, t2));
+    }
+}

@@ -176,7 +176,7 @@ impl ReducedGear {
 
     /// Mesh phases φ + ψₖ: their sines and cosines.
     #[inline(always)]
-    fn phases(&self, phi: f64) -> ([f64; 2], [f64; 2]) {
+    pub(crate) fn phases(&self, phi: f64) -> ([f64; 2], [f64; 2]) {
         let (s1, c1) = super::trig::sin_cos(phi + self.params.psi[0]);
         if self.same_phase {
             return ([s1, s1], [c1, c1]);
@@ -268,8 +268,20 @@ impl ReducedGear {
     /// speed θ₃′ and mesh phase φ; returns θ₃″.
     #[inline(always)]
     pub(crate) fn oscillator(&self, q: &[f64], theta3_rate: f64, phi: f64, dq: &mut [f64]) -> f64 {
+        self.oscillator_at(q, theta3_rate, self.phases(phi), dq)
+    }
+
+    /// [`ReducedGear::oscillator`] with the mesh phases' sines and cosines already computed
+    /// (an augmented system evaluates them once for both of its parts).
+    #[inline(always)]
+    pub(crate) fn oscillator_at(
+        &self,
+        q: &[f64],
+        theta3_rate: f64,
+        (sin, cos): ([f64; 2], [f64; 2]),
+        dq: &mut [f64],
+    ) -> f64 {
         let q: [f64; NX] = std::array::from_fn(|i| q[i]);
-        let (sin, cos) = self.phases(phi);
         let p = self.mesh_forces([q[D13], q[D23]], [q[D13_RATE], q[D23_RATE]], sin);
         let theta3_acc = self.gear_acceleration(p);
         let e = self.error_forcing(theta3_rate, theta3_acc, sin, cos);
@@ -303,12 +315,18 @@ impl ReducedGear {
         [contact(0), contact(1)]
     }
 
-    /// Tangent-linear derivatives: `dv = J v` for the oscillatory states, at mesh phase φ
-    /// with dead-zone slopes `slopes` (those of the reference trajectory).
+    /// Tangent-linear derivatives: `dv = J v` for the oscillatory states, at the mesh
+    /// phases' sines and cosines `(sin, cos)` (see [`ReducedGear::phases`]) with dead-zone
+    /// slopes `slopes` (those of the reference trajectory).
     #[inline]
-    pub(crate) fn tangent(&self, slopes: [f64; 2], phi: f64, v: &[f64], dv: &mut [f64]) {
+    pub(crate) fn tangent(
+        &self,
+        slopes: [f64; 2],
+        (sin, cos): ([f64; 2], [f64; 2]),
+        v: &[f64],
+        dv: &mut [f64],
+    ) {
         let pr = &self.params;
-        let (sin, cos) = self.phases(phi);
         let mut p = [0.0; 2];
         for k in 0..2 {
             p[k] = self.stiffness_ratio[k] * (1.0 + pr.mk * sin[k]) * slopes[k] * v[D13 + k]

@@ -23,16 +23,20 @@ pub struct PairSystem<'a>(pub &'a ReducedGear);
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TangentSystem<'a>(pub &'a ReducedGear);
 
-/// The reference part of an augmented system; returns (θ₃′, φ) for the perturbation.
+/// Sines and cosines of the two mesh phases.
+type Phases = ([f64; 2], [f64; 2]);
+
+/// The reference part of an augmented system; returns θ₃′ and the mesh phases' sines and
+/// cosines for the perturbation (computed once for both parts).
 #[inline]
-fn reference(gear: &ReducedGear, head: &[f64], dhead: &mut [f64]) -> (f64, f64) {
+fn reference(gear: &ReducedGear, head: &[f64], dhead: &mut [f64]) -> (f64, Phases) {
     let theta3_rate = head[THETA3_RATE];
-    let phi = head[PHI];
-    let theta3_acc = gear.oscillator(&head[..NX], theta3_rate, phi, &mut dhead[..NX]);
+    let phases = gear.phases(head[PHI]);
+    let theta3_acc = gear.oscillator_at(&head[..NX], theta3_rate, phases, &mut dhead[..NX]);
     dhead[THETA3] = theta3_rate;
     dhead[THETA3_RATE] = theta3_acc;
     dhead[PHI] = gear.phase_rate(theta3_rate);
-    (theta3_rate, phi)
+    (theta3_rate, phases)
 }
 
 impl OdeSystem<NA> for PairSystem<'_> {
@@ -40,8 +44,8 @@ impl OdeSystem<NA> for PairSystem<'_> {
     fn rhs(&self, y: &[f64; NA], dy: &mut [f64; NA]) {
         let (head, tail) = y.split_at(NY);
         let (dhead, dtail) = dy.split_at_mut(NY);
-        let (theta3_rate, phi) = reference(self.0, head, dhead);
-        self.0.oscillator(tail, theta3_rate, phi, dtail);
+        let (theta3_rate, phases) = reference(self.0, head, dhead);
+        self.0.oscillator_at(tail, theta3_rate, phases, dtail);
     }
 
     fn switch_count(&self) -> usize {
@@ -58,8 +62,8 @@ impl OdeSystem<NA> for TangentSystem<'_> {
     fn rhs(&self, y: &[f64; NA], dy: &mut [f64; NA]) {
         let (head, tail) = y.split_at(NY);
         let (dhead, dtail) = dy.split_at_mut(NY);
-        let (_, phi) = reference(self.0, head, dhead);
-        self.0.tangent(self.0.slopes(head), phi, tail, dtail);
+        let (_, phases) = reference(self.0, head, dhead);
+        self.0.tangent(self.0.slopes(head), phases, tail, dtail);
     }
 
     /// The Jacobian's dead-zone slopes follow the sides the stepper gives: within a
@@ -72,9 +76,9 @@ impl OdeSystem<NA> for TangentSystem<'_> {
         }
         let (head, tail) = y.split_at(NY);
         let (dhead, dtail) = dy.split_at_mut(NY);
-        let (_, phi) = reference(self.0, head, dhead);
+        let (_, phases) = reference(self.0, head, dhead);
         self.0
-            .tangent(ReducedGear::slopes_in_mode(mode), phi, tail, dtail);
+            .tangent(ReducedGear::slopes_in_mode(mode), phases, tail, dtail);
     }
 
     fn switch_count(&self) -> usize {

@@ -7,6 +7,7 @@
 //! ±10⁵ rad fall back to the library, whose reduction is exact for any size.
 
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
+const ROUNDER: f64 = 6_755_399_441_055_744.0;
 // π/2 split into three parts whose products with an integer up to 2^30 are exact.
 const PIO2_1: f64 = 1.570_796_326_734_125_6;
 const PIO2_2: f64 = 6.077_100_506_303_966e-11;
@@ -18,7 +19,10 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.is_nan() || x.abs() >= 1e5 {
         return x.sin_cos();
     }
-    let k = (x * FRAC_2_PI).round();
+    // Round to the nearest integer by adding and removing 1.5·2⁵², which leaves no
+    // fraction bits (exact for |x·2/π| < 2⁵¹; ties go to even, either side is in range).
+    // `f64::round` is a library call on baseline x86-64.
+    let k = (x * FRAC_2_PI + ROUNDER) - ROUNDER;
     let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
     let r2 = r * r;
     let s = r + r
