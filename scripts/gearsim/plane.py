@@ -16,7 +16,10 @@ Per cell
     samples (one per mesh period, φ ≡ ψ₁ mod 2π; for CombiningGear the columns Δ13, Δ13′, Δ23,
     Δ23′) are taken with the FMU's recorder (one ``doStep`` of ≤ 128 periods and one
     ``getReal`` per chunk). λ₁ = Δ``lyapunov_sum``/Δ``lyapunov_time`` over the recorded window
-    (per unit τ = ωₙt, FMU-internal: 1 = two trajectories, 2 = variational; 0 = none, NaN).
+    (per unit τ = ωₙt, FMU-internal: 1 = two trajectories, 2 = variational; 0 = none, NaN); the
+    FMU's tunable ``lyapunov`` is switched on only where the exponent is used (the transient
+    runs without it; with ``lyapunov_cells="aperiodic"`` periodic cells never have it on), which
+    changes no sample.
     :func:`gearsim.classify.classify` turns samples and λ₁ into the class.
 
 Initial states (``init``)
@@ -110,7 +113,7 @@ CATEGORY_CODE = {name: code for code, name in enumerate(CATEGORY_NAMES)}
 DEFAULT_BLOCK_COLS = 32
 #: Poincaré samples kept per cell in the store.
 DEFAULT_KEEP_SAMPLES = 16
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -282,9 +285,8 @@ class PlaneSpec:
     eps2: float
     kmax: int
     keep_samples: int
-    #: "all": λ₁ for every cell; "aperiodic": a cell is first run without λ₁ and, only if it is
-    #: not periodic, run again from the same fixed initial state with λ₁ (the reference
-    #: trajectory is the same to the last bit, so the samples are too). Fixed init only.
+    #: "all": λ₁ over the recorded window of every cell; "aperiodic": only for the cells that
+    #: need it to be classified (see :func:`compute_block`).
     lyapunov_cells: str = "all"
 
     def key(self) -> dict[str, Any]:
@@ -366,23 +368,124 @@ def _message(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
+#: Mesh periods with the perturbation on before λ₁'s window opens, so that it has turned into
+#: the most unstable direction (it starts along a fixed vector): the O(1) change of ln|v| in
+#: that alignment then stays out of the estimate.
+LLE_WARMUP = 20
+
+
+def _switchable(fmu) -> bool:
+    """True if the FMU's ``lyapunov`` is a tunable parameter (ours: a change during the run
+    restarts the estimate from the current state, the reference trajectory untouched)."""
+    return "lyapunov" in fmu.variables and fmu.is_tunable("lyapunov")
+
+
+def _marks(fmu) -> tuple[float, float]:
+    return fmu.lyapunov_marks()
+
+
+def _rate(m0: tuple[float, float], m1: tuple[float, float]) -> tuple[float, float | None]:
+    """λ₁ = Δsum/Δtime between two marks and the window Δtime (NaN, None if empty)."""
+    dt = m1[1] - m0[1]
+    return ((m1[0] - m0[0]) / dt, dt) if dt > 0 else (math.nan, None)
+
+
+def _run_cell(fmu, spec: PlaneSpec, values: Mapping[str, Any], fresh: bool,
+              settings: Mapping[str, Any], switchable: bool, classify):
+    """Simulate one cell; returns (samples, λ₁, window in mesh periods, classification).
+
+    λ₁'s zero band is widened to the finite-time scatter 2/T of its window T
+    (:func:`gearsim.classify.classify`'s ``lle_time``), as in sweeps.
+
+    Every cell follows the same schedule of doSteps whatever the exponent's mode, so the
+    samples agree to the last bit across modes (a chaotic orbit would amplify even a rounding
+    difference of the step sizes): the transient in steps of ≤ 128 periods but its last
+    w = LLE_WARMUP periods in one step; the recorded window as its first half, w periods, and
+    the rest.
+    """
+    opts = dict(eps1=spec.eps1, eps2=spec.eps2, kmax=spec.kmax)
+    if fresh or spec.init == "fixed":
+        fmu.reset({**settings, **values})
+    else:
+        for name, value in values.items():
+            fmu.set(name, value)
+    switch = spec.lyapunov and switchable
+    mode = spec.lyapunov_cells if switch else "fixed"
+    on = False
+
+    def turn(value: bool) -> None:
+        nonlocal on
+        if switch and value != on:
+            fmu.set("lyapunov", spec.lyapunov if value else 0)
+            on = value
+
+    warm = min(LLE_WARMUP, spec.transient)
+    fmu.advance(spec.transient - warm)
+    turn(mode == "all")
+    fmu.advance(warm)
+    first = spec.record // 2
+    rest = spec.record - first
+    w2 = min(LLE_WARMUP, rest - 1)
+    m_start = _marks(fmu)
+    head = fmu.poincare(first)
+    if mode == "aperiodic" and classify(head, None, **opts).cls != "P":
+        turn(True)
+    mid = fmu.poincare(w2)
+    m_mid = _marks(fmu)
+    tail = fmu.poincare(rest - w2)
+    m_end = _marks(fmu)
+    samples = np.concatenate([head, mid, tail])
+    if mode in ("all", "fixed"):
+        lam, t = _rate(m_start, m_end) if spec.lyapunov else (math.nan, None)
+        window = spec.record
+    else:
+        lam, t = _rate(m_mid, m_end) if on else (math.nan, None)
+        window = rest - w2
+        if not on and classify(samples, None, **opts).cls == "QP":
+            # Periodic in the first half, but the whole window needs λ₁ (only it tells QP
+            # from chaos): measure it over as many further periods.
+            turn(True)
+            fmu.advance(w2)
+            m_mid = _marks(fmu)
+            fmu.advance(rest - w2)
+            lam, t = _rate(m_mid, _marks(fmu))
+    turn(False)
+    known = math.isfinite(lam)
+    return samples, lam, window if known else 0, classify(
+        samples, lam if known else None, lle_time=t if known else None, **opts)
+
+
 def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> dict[str, Any]:
     """Simulate and classify every cell of ``block`` (in serpentine order); never raises for a
     cell: a cell whose FMU call or classification fails is ``failed`` with the message.
 
+    λ₁ (when ``spec.lyapunov``) on an FMU whose ``lyapunov`` is tunable: the perturbation is
+    switched on only where it is used — with ``lyapunov_cells="all"`` for the last
+    LLE_WARMUP transient periods and the recorded window (λ₁ over that window); with
+    ``"aperiodic"`` only for cells whose first half of the window is not periodic (λ₁ over the
+    second half after LLE_WARMUP periods), and for cells whose whole window turns out to need
+    it (then over as many further periods). The reference trajectory, hence every sample, is
+    the same bit for bit whether the perturbation is on or off. On an FMU whose ``lyapunov``
+    is fixed, it is on for the whole run ("aperiodic" then reruns non-periodic cells).
+
     Returns a dict of arrays in the block's cell order: ``iy``, ``ix``, ``class`` (codes of
-    :data:`CLASSES`), ``period`` (0 unless P), ``lle``, ``samples`` (cells × keep × columns,
-    NaN-padded), ``message``, ``detail``, ``seconds``; and ``columns``, ``block``, ``worker``.
+    :data:`CLASSES`), ``period`` (0 unless P), ``lle``, ``lle_window`` (mesh periods λ₁ was
+    averaged over; 0 if none), ``samples`` (cells × keep × columns, NaN-padded),
+    ``message``, ``detail``, ``seconds``; and ``columns``, ``block``, ``worker``.
     """
     from gearsim.classify import classify
 
-    two_pass = spec.lyapunov_cells == "aperiodic" and spec.lyapunov and spec.init == "fixed"
-    fmu = _worker_fmu(spec, blob, lyapunov=0 if two_pass else None)
+    probe = _worker_fmu(spec, blob, lyapunov=0)
+    switchable = _switchable(probe)
+    two_pass = (not switchable and spec.lyapunov_cells == "aperiodic" and spec.lyapunov
+                and spec.init == "fixed")
+    fmu = probe if switchable or two_pass else _worker_fmu(spec, blob)
     cells = block.cells()
     n, keep = len(cells), spec.keep_samples
     codes = np.full(n, CLASS_CODE["failed"], dtype=np.int8)
     period = np.zeros(n, dtype=np.int16)
     lle = np.full(n, np.nan)
+    window = np.zeros(n, dtype=np.int32)
     seconds = np.zeros(n)
     messages = [""] * n
     details = [""] * n
@@ -391,37 +494,24 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
     settings = dict(spec.settings)
     xname, yname = spec.x.name, spec.y.name
     fresh = True  # the next cell starts from the fixed initial state
+    lazy = dataclasses.replace(spec, lyapunov=0) if two_pass else spec
     for k, (iy, ix) in enumerate(cells):
         t_start = time.perf_counter()
-        xv, yv = spec.x.centre(ix), spec.y.centre(iy)
+        values = {xname: spec.x.centre(ix), yname: spec.y.centre(iy)}
         try:
-            def run(f, with_lle: bool):
-                if fresh or spec.init == "fixed":
-                    f.reset({**settings, xname: xv, yname: yv})
-                else:
-                    f.set(xname, xv)
-                    f.set(yname, yv)
-                if spec.transient > 0:
-                    f.advance(spec.transient)
-                s0, t0 = f.lyapunov_marks()
-                out = np.asarray(f.poincare(spec.record), dtype=float)
-                s1, t1 = f.lyapunov_marks()
-                lam = (s1 - s0) / (t1 - t0) if with_lle and t1 > t0 else math.nan
-                return out, lam
-
             if spec.init == "fixed":
                 fresh = True
-            samples, exponent = run(fmu, not two_pass)
-            result = classify(samples, None if two_pass else exponent, eps1=spec.eps1,
-                              eps2=spec.eps2, kmax=spec.kmax)
+            samples, exponent, win, result = _run_cell(fmu, lazy, values, fresh, settings,
+                                                       switchable, classify)
             if two_pass and result.cls != "P":
                 # Not periodic: λ₁ tells QP from chaos; same fixed start, same trajectory.
-                samples, exponent = run(_worker_fmu(spec, blob), True)
-                result = classify(samples, exponent, eps1=spec.eps1, eps2=spec.eps2,
-                                  kmax=spec.kmax)
+                samples, exponent, win, result = _run_cell(
+                    _worker_fmu(spec, blob), spec, values, True, settings, False, classify)
+            samples = np.asarray(samples, dtype=float)
             ncols = samples.shape[1]
             kept[k] = samples[-keep:]
             lle[k] = exponent
+            window[k] = win if math.isfinite(exponent) else 0
             codes[k] = CLASS_CODE[result.cls]
             period[k] = int(result.period) if result.cls == "P" and result.period else 0
             details[k] = str(result.detail or "")
@@ -433,6 +523,8 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
         except Exception as exc:  # noqa: BLE001 - a failed cell never aborts the plane
             codes[k] = CLASS_CODE["failed"]
             period[k] = 0
+            lle[k] = math.nan
+            window[k] = 0
             messages[k] = _message(exc)
             fresh = True
         seconds[k] = time.perf_counter() - t_start
@@ -449,6 +541,7 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
         "class": codes,
         "period": period,
         "lle": lle,
+        "lle_window": window,
         "samples": samples_out,
         "message": np.array(messages, dtype=str),
         "detail": np.array(details, dtype=str),
@@ -480,6 +573,7 @@ def failed_block(spec: PlaneSpec, block: Block, message: str, ncols: int) -> dic
         "class": np.full(n, CLASS_CODE["failed"], dtype=np.int8),
         "period": np.zeros(n, dtype=np.int16),
         "lle": np.full(n, np.nan),
+        "lle_window": np.zeros(n, dtype=np.int32),
         "samples": np.full((n, spec.keep_samples, ncols), np.nan),
         "message": np.array([message] * n, dtype=str),
         "detail": np.array([""] * n, dtype=str),
@@ -660,10 +754,10 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
         keep_samples=16: Poincaré samples per cell kept in the store.
         progress=True: progress bar on stderr.  figure=True: write ``plane.png``.
         title=None: figure title.  attrs=None: extra metadata (e.g. a preset's choices).
-        lyapunov_cells="all": or "aperiodic": λ₁ only where the samples are not periodic (each
-            such cell is run twice from the fixed initial state; the reference trajectory is
-            bitwise the same with and without the perturbation, so the samples and the class
-            are those of "all"); periodic cells then have λ₁ = NaN. Fixed init only.
+        lyapunov_cells="all": λ₁ over the recorded window of every cell; or "aperiodic": λ₁
+            only for cells whose first half of the window is not periodic (over the second
+            half) or whose whole window needs it; periodic cells then have λ₁ = NaN. The
+            samples are the same bit for bit either way (see :func:`compute_block`).
 
     Returns the assembled Dataset (also written to ``out/plane.nc``).
     Raises ``KeyboardInterrupt`` on Ctrl-C after the finished blocks are safely on disk.
@@ -690,9 +784,6 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
         lyapunov_cells=lyapunov_cells)
     if lyapunov_cells not in ("all", "aperiodic"):
         raise ValueError(f"lyapunov_cells {lyapunov_cells!r}: expected 'all' or 'aperiodic'")
-    if lyapunov_cells == "aperiodic" and init != "fixed":
-        raise ValueError("lyapunov_cells='aperiodic' needs init='fixed' (the second run of a "
-                         "cell must start where the first did)")
     _check_names(md, spec)
 
     out = pathlib.Path(out)
@@ -826,6 +917,7 @@ def assemble(spec: PlaneSpec, blocks: Sequence[Block], results: Mapping[int, dic
     codes = np.full((ny, nx), CLASS_CODE["failed"], dtype=np.int8)
     period = np.zeros((ny, nx), dtype=np.int16)
     lle = np.full((ny, nx), np.nan)
+    lle_window = np.zeros((ny, nx), dtype=np.int32)
     seconds = np.zeros((ny, nx))
     samples = np.full((ny, nx, keep, ncols), np.nan)
     message = np.full((ny, nx), "", dtype=object)
@@ -836,6 +928,7 @@ def assemble(spec: PlaneSpec, blocks: Sequence[Block], results: Mapping[int, dic
         codes[iy, ix] = res["class"]
         period[iy, ix] = res["period"]
         lle[iy, ix] = res["lle"]
+        lle_window[iy, ix] = res["lle_window"]
         seconds[iy, ix] = res["seconds"]
         samples[iy, ix, :, :] = res["samples"][:, :, :ncols]
         message[iy, ix] = [str(m) for m in res["message"]]
@@ -862,6 +955,8 @@ def assemble(spec: PlaneSpec, blocks: Sequence[Block], results: Mapping[int, dic
                        if spec.init == "continuation" else "each cell from the fixed initial state",
         "lyapunov": spec.lyapunov,
         "lyapunov_method": {0: "none", 1: "two trajectories", 2: "variational"}[spec.lyapunov],
+        "lyapunov_cells": spec.lyapunov_cells,
+        "lyapunov_warmup_periods": LLE_WARMUP,
         "observe": spec.observe,
         "eps1": spec.eps1,
         "eps2": spec.eps2,
@@ -899,9 +994,14 @@ def assemble(spec: PlaneSpec, blocks: Sequence[Block], results: Mapping[int, dic
             "period": (dims, period, {
                 "long_name": "period k of a periodic cell [mesh periods]; 0 when not periodic"}),
             "lle": (dims, lle, {
-                "long_name": "largest Lyapunov exponent over the recorded window",
+                "long_name": "largest Lyapunov exponent over lle_window mesh periods",
                 "units": "1 per unit tau (tau = omega_n t)",
-                "comment": "NaN when lyapunov = 0 or the cell failed"}),
+                "comment": "NaN when lyapunov = 0, when lyapunov_cells = aperiodic and the cell "
+                           "did not need it, or when the cell failed"}),
+            "lle_window": (dims, lle_window, {
+                "long_name": "mesh periods the lle is averaged over (0: not computed)",
+                "comment": "lyapunov_cells = all: the recorded window; aperiodic: its second "
+                           "half less the warm-up, or as many periods after it"}),
             "samples": (("y", "x", "sample", "column"), samples, {
                 "long_name": "last Poincare samples of the cell (oldest first, NaN-padded)"}),
             "message": (dims, message, {"long_name": "failure message ('' when the cell ran)"}),
@@ -1124,10 +1224,10 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="largest Lyapunov exponent: 0 none, 1 two trajectories, 2 variational "
                         "(default %(default)s)")
     p.add_argument("--lyapunov-cells", choices=("all", "aperiodic"), default="all",
-                   help="all: λ₁ for every cell; aperiodic: run each cell without λ₁ first and "
-                        "again with it only if it is not periodic (faster; periodic cells then "
-                        "have no λ₁, so a periodic orbit unstable across the symmetric subspace "
-                        "is not flagged; --init fixed only)")
+                   help="all: λ₁ over the recorded window of every cell; aperiodic: λ₁ only "
+                        "for cells whose first half of the window is not periodic, over the "
+                        "second half (faster; periodic cells then have no λ₁, so a periodic "
+                        "orbit unstable across the symmetric subspace is not flagged)")
     p.add_argument("--eps1", type=float, default=1e-2,
                    help="periodicity tolerance (paper ε₁; default %(default)s)")
     p.add_argument("--eps2", type=float, default=1e-4,

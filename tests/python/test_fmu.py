@@ -32,7 +32,9 @@ TUNABLE_REAL_PARAMETERS = {
     "omega": None, "En": None, "b": None, "xi": None, "mk": None, "xi_b": None,
     "psi1": "rad", "psi2": "rad",
 }
-INTEGER_PARAMETERS = ("z1", "z3", "excitation", "steps_per_period", "lyapunov")
+INTEGER_PARAMETERS = ("z1", "z3", "excitation", "steps_per_period")
+#: Tunable: switched during a run, the exponent restarts from the current state.
+TUNABLE_INTEGER_PARAMETERS = ("lyapunov",)
 BOOLEAN_PARAMETERS = ("adaptive", "locate_contacts")
 INPUTS = {"T1": "N.m", "T2": "N.m", "TL": "N.m"}
 REAL_OUTPUTS = {
@@ -160,6 +162,7 @@ def expected_variables(fmu):
     rows += [(n, "Real", "parameter", "fixed", u) for n, u in FIXED_REAL_PARAMETERS.items()]
     rows += [(n, "Real", "parameter", "tunable", u) for n, u in TUNABLE_REAL_PARAMETERS.items()]
     rows += [(n, "Integer", "parameter", "fixed", None) for n in INTEGER_PARAMETERS]
+    rows += [(n, "Integer", "parameter", "tunable", None) for n in TUNABLE_INTEGER_PARAMETERS]
     rows += [(n, "Boolean", "parameter", "fixed", None) for n in BOOLEAN_PARAMETERS]
     rows += [(n, "Real", "input", "continuous", u) for n, u in INPUTS.items()]
     rows += [(n, "Real", "output", None, u) for n, u in REAL_OUTPUTS.items()]

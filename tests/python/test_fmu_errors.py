@@ -65,7 +65,8 @@ def test_invalid_tunable_value_mid_run_is_rejected_and_changes_nothing(make_gear
 
 @pytest.mark.parametrize("name,value", [("m1", 3.0), ("z1", 24), ("km1", 1.0e9), ("bc", 2e-4),
                                         ("steps_per_period", 64), ("excitation", 2),
-                                        ("adaptive", True), ("lyapunov", 1)])
+                                        ("adaptive", True), ("locate_contacts", False),
+                                        ("lyapunov_d0", 1e-3)])
 def test_fixed_parameter_after_initialization_is_rejected(make_gear, name, value):
     gear, ref = make_gear("gear").initialize(), make_gear("ref").initialize()
     gear.run_periods(3)

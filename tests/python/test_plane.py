@@ -200,8 +200,11 @@ def test_diverging_cells_fail_and_the_plane_completes(fmu, tmp_path, init):
 
 def test_lyapunov_for_aperiodic_cells_only_keeps_every_class_and_sample(fmu, tmp_path):
     # A corner of the En × b plane with periodic and chaotic cells (MODEL.md §8 defaults).
+    # The perturbation is switched on only where used, so every sample is the same bit for bit
+    # (the reference trajectory does not see it); λ₁ is then measured over the second half of
+    # the window, so it differs slightly from the whole window's, not in sign.
     x, y = "En:0.3:0.6:4", "b:0.03:0.09:2"
-    opts = dict(FAST, transient=600, record=128, workers=0)
+    opts = dict(FAST, transient=600, record=256, workers=0)
     everything = plane.run_plane(fmu, x, y, out=tmp_path / "all", **opts)
     lazy = plane.run_plane(fmu, x, y, out=tmp_path / "lazy", lyapunov_cells="aperiodic", **opts)
     for name in ("class", "category", "period", "samples", "message"):
@@ -209,7 +212,17 @@ def test_lyapunov_for_aperiodic_cells_only_keeps_every_class_and_sample(fmu, tmp
     periodic = everything["class"].values == plane.CLASS_CODE["P"]
     assert periodic.any() and (~periodic).any(), "the corner should hold both kinds of cell"
     assert np.isnan(lazy["lle"].values[periodic]).all()
-    np.testing.assert_array_equal(everything["lle"].values[~periodic], lazy["lle"].values[~periodic])
-    with pytest.raises(ValueError):
-        plane.run_plane(fmu, x, y, out=tmp_path / "bad", init="continuation",
-                        lyapunov_cells="aperiodic", **opts)
+    assert (lazy["lle_window"].values[periodic] == 0).all()
+    assert (everything["lle_window"].values == 256).all()
+    codes = lazy["class"].values
+    told = (codes == plane.CLASS_CODE["QP"]) | (codes == plane.CLASS_CODE["chaos"])
+    assert told.any()
+    assert (lazy["lle_window"].values[told] == 128 - plane.LLE_WARMUP).all()
+    with_lle = np.isfinite(lazy["lle"].values)
+    assert (with_lle == (lazy["lle_window"].values > 0)).all()
+    a, b = everything["lle"].values[with_lle], lazy["lle"].values[with_lle]
+    assert (np.sign(a) == np.sign(b)).all() and np.allclose(a, b, rtol=0.5), (a, b)
+    # Continuation works too (no second run from the start is needed any more).
+    cont = plane.run_plane(fmu, x, y, out=tmp_path / "cont", init="continuation",
+                           lyapunov_cells="aperiodic", **opts)
+    assert (cont["class"].values != plane.CLASS_CODE["failed"]).all()
