@@ -61,6 +61,36 @@ def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, l
     }
 
 
+def paper_strip(fmu: str, workers: int, rows: int) -> int:
+    """The paper-resolution estimate: Fig. 5's Eₙ × ω plane at 150 cells along Eₙ and ``rows``
+    cells along ω over the same ranges (every 150/rows-th row of the 150 × 150 plane, so its
+    share of periodic and chaotic cells is the full plane's), 300 transient + 1000 recorded
+    periods, fixed initial state, steps_per_period 128, once without λ₁ and once per λ₁ mode;
+    scaled by 150/rows to the full plane."""
+    import numpy as np
+
+    from gearsim.plane import CLASS_CODE, run_plane
+
+    print(f"paper plane estimate: Fig. 5 En:1.2:2.5:150 x omega:0.74:0.825:{rows}, 300 + 1000 "
+          f"periods, {workers} workers, scaled by {150 / rows:g} to 150 x 150")
+    for label, kw in (("no λ₁", dict(lyapunov=0)),
+                      ("λ₁ aperiodic cells", dict(lyapunov=2, lyapunov_cells="aperiodic")),
+                      ("λ₁ every cell", dict(lyapunov=2, lyapunov_cells="all"))):
+        with tempfile.TemporaryDirectory(prefix="bench_strip_") as out:
+            t0 = time.perf_counter()
+            ds = run_plane(fmu, "En:1.2:2.5:150", f"omega:0.74:0.825:{rows}", transient=300,
+                           record=1000, settings={"steps_per_period": 128}, workers=workers,
+                           out=out, progress=False, figure=False, **kw)
+            wall = time.perf_counter() - t0
+        codes = ds["class"].values
+        share = {c: float(np.mean(codes == CLASS_CODE[c])) for c in ("P", "QP", "chaos")}
+        with_lle = float(np.mean(np.isfinite(ds["lle"].values)))
+        print(f"  {label:<20} {wall:7.1f} s for {codes.size} cells -> 150 x 150 in "
+              f"{wall * 150 / rows / 60:5.1f} min; P {share['P']:.0%}, QP {share['QP']:.0%}, "
+              f"chaos {share['chaos']:.0%}, λ₁ computed on {with_lle:.0%} of the cells")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu", default="CombiningGear", help="FMU name or path (default %(default)s)")
@@ -71,7 +101,12 @@ def main(argv=None) -> int:
     ap.add_argument("--lyapunov", type=int, nargs="+", default=(0, 2), choices=(0, 1, 2))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=pathlib.Path, default=None, help="also write the figures here")
+    ap.add_argument("--paper-strip", type=int, default=None, metavar="ROWS",
+                    help="instead: the paper-resolution estimate on ROWS rows of Fig. 5's plane "
+                         "(e.g. 10; see paper_strip)")
     args = ap.parse_args(argv)
+    if args.paper_strip:
+        return paper_strip(args.fmu, args.workers, args.paper_strip)
 
     nx, ny = args.n
     print(f"plane {nx} x {ny} cells (En x b), {args.transient} transient + {args.record} "

@@ -33,9 +33,13 @@ fn run(label: &str, periods: u32, setup: impl Fn(&mut GearSlave)) {
     println!("{label:<44} {:>10.0} mesh periods/s   (best of 3 x {periods} periods; last delta13 = {last:.6})", f64::from(periods) / best);
 }
 
+/// Periods before the recorded window with λ₁ already on (the harness's `LLE_WARMUP`).
+const WARMUP: u32 = 20;
+
 /// The native plane loop: an n × n plane of En × b over [0.3, 1.6] × [0, 0.12] (the paper's
 /// Fig. 4 ranges, as `scripts/bench_plane.py`) with
 /// `transient` + `record` periods per cell, fixed initial state, the Poincaré recorder on,
+/// λ₁ (if `lyapunov` > 0) switched on `WARMUP` periods before the recorded window,
 /// cells shared by `threads` threads. Returns (cells/s, mesh periods/s).
 fn plane(n: usize, transient: u32, record: u32, lyapunov: i32, threads: usize) -> (f64, f64) {
     let cells: Vec<(f64, f64)> = (0..n * n)
@@ -56,20 +60,29 @@ fn plane(n: usize, transient: u32, record: u32, lyapunov: i32, threads: usize) -
                     let mut s = GearSlave::new();
                     s.set_real(GearVar::En as u32, en);
                     s.set_real(GearVar::B as u32, b);
-                    s.set_integer(GearVar::Lyapunov as u32, lyapunov);
                     s.set_boolean(GearVar::RecordPoincare as u32, true);
                     if s.initialize().is_err() {
                         continue;
                     }
                     let h = s.get_real(GearVar::MeshPeriod as u32);
-                    let mut left = transient + record;
-                    while left > 0 {
-                        let k = left.min(128);
-                        if s.do_step(f64::from(k) * h).is_err() {
-                            break;
+                    // As the harness does: λ₁ off for the transient but its last WARMUP
+                    // periods, then on for those and the recorded window.
+                    let warm = WARMUP.min(transient);
+                    for (periods, switch_on) in
+                        [(transient - warm, false), (warm, true), (record, false)]
+                    {
+                        if switch_on {
+                            s.set_integer(GearVar::Lyapunov as u32, lyapunov);
                         }
-                        checksum += s.get_real(1001);
-                        left -= k;
+                        let mut left = periods;
+                        while left > 0 {
+                            let k = left.min(128);
+                            if s.do_step(f64::from(k) * h).is_err() {
+                                break;
+                            }
+                            checksum += s.get_real(1001);
+                            left -= k;
+                        }
                     }
                 }
                 checksum
