@@ -1,6 +1,8 @@
 //! The trajectory engine shared by the slaves: a reference trajectory, an optional
-//! perturbation for the largest Lyapunov exponent (MODEL.md §11, paper eqs. 23–28), and an
-//! optional Poincaré recorder that samples once per mesh period.
+//! companion in the extra slots of the augmented state — a perturbation for the largest
+//! Lyapunov exponent (MODEL.md §11, paper eqs. 23–28) or running integrals of the model's
+//! power terms (an energy balance) — and an optional Poincaré recorder that samples once
+//! per mesh period.
 //!
 //! Model-agnostic (it sees only [`Dynamics`]) and FMI-free.
 #![forbid(unsafe_code)]
@@ -30,6 +32,15 @@ impl LyapunovMethod {
     }
 }
 
+/// What the engine carries in the companion slots beside the reference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Companion {
+    /// A perturbation for the largest Lyapunov exponent.
+    Lyapunov(LyapunovMethod),
+    /// The running integrals of [`Dynamics::integrals`].
+    Integrals,
+}
+
 /// Values kept per Poincaré sample.
 pub const SAMPLE_WIDTH: usize = 4;
 /// Samples the recorder keeps (those of the last communication step, at most this many).
@@ -52,6 +63,14 @@ pub trait Dynamics<const N: usize, const NA: usize>: OdeSystem<N> {
     /// The variational system.
     fn tangent(&self) -> Self::Tangent<'_>;
 
+    /// The reference with running integrals in the companion slots (they start at 0 and
+    /// are never renormalised); a model without any returns [`NoIntegrals`].
+    type Integrals<'a>: OdeSystem<NA>
+    where
+        Self: 'a;
+    /// The system with integrals.
+    fn integrals(&self) -> Self::Integrals<'_>;
+
     /// Keeps angles of the reference state in range after every accepted step.
     fn normalize(&self, y: &mut [f64]);
 
@@ -62,11 +81,38 @@ pub trait Dynamics<const N: usize, const NA: usize>: OdeSystem<N> {
     fn sample(&self, y: &[f64]) -> [f64; SAMPLE_WIDTH];
 }
 
-/// A reference trajectory with its perturbation, Lyapunov sums and recorder.
+/// The augmented system of a model that carries no integrals: the model on the reference
+/// slots `0..N`, the companion slots `N..NA` constant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoIntegrals<'a, M, const N: usize, const NA: usize>(pub &'a M);
+
+impl<M: OdeSystem<N>, const N: usize, const NA: usize> OdeSystem<NA> for NoIntegrals<'_, M, N, NA> {
+    fn rhs(&self, y: &[f64; NA], dy: &mut [f64; NA]) {
+        let head: [f64; N] = std::array::from_fn(|i| y[i]);
+        let mut dhead = [0.0; N];
+        self.0.rhs(&head, &mut dhead);
+        dy[..N].copy_from_slice(&dhead);
+        dy[N..].fill(0.0);
+    }
+
+    fn switch_count(&self) -> usize {
+        self.0.switch_count()
+    }
+
+    fn switches(&self, y: &[f64; NA], f: &[f64; NA], value: &mut [f64], rate: &mut [f64]) {
+        let head: [f64; N] = std::array::from_fn(|i| y[i]);
+        let fhead: [f64; N] = std::array::from_fn(|i| f[i]);
+        self.0.switches(&head, &fhead, value, rate);
+    }
+}
+
+/// A reference trajectory with its companion (perturbation or integrals), Lyapunov sums
+/// and recorder.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Engine<const N: usize, const NA: usize> {
-    /// Reference state in `0..N`, perturbation (second trajectory's oscillatory states,
-    /// or tangent vector) in `N..NA`.
+    /// Reference state in `0..N`; in `N..NA` the companion: the perturbation (second
+    /// trajectory's oscillatory states, or tangent vector) or the running integrals (0 when
+    /// there is neither).
     pub z: [f64; NA],
     /// Σ ln(Lᵢ/L₀) `[-]`.
     pub lyapunov_sum: f64,
@@ -92,16 +138,22 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
 
     /// An engine at state `y0`; the perturbation starts along a fixed direction that has
     /// components on every oscillatory state (so it also leaves any symmetric subspace).
+    /// Without a Lyapunov method the companion slots start at 0 (the integrals' start).
     pub fn new(y0: &[f64; N], method: Option<LyapunovMethod>, d0: f64) -> Self {
         let mut z = [0.0; NA];
         z[..N].copy_from_slice(y0);
-        let p = Self::P;
+        let p = if method.is_some() { Self::P } else { 0 };
         let mut v: Vec<f64> = (0..p).map(|i| 1.0 + 0.1 * i as f64).collect();
         if p >= 2 {
             // Alternate signs in the last pair too, so no two components are alike.
             v[p - 1] = -v[p - 1];
         }
-        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let norm = v
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt()
+            .max(f64::MIN_POSITIVE);
         for i in 0..p {
             z[N + i] = match method {
                 Some(LyapunovMethod::TwoTrajectory) => y0[i] + d0 * v[i] / norm,
@@ -136,21 +188,22 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         std::array::from_fn(|i| self.z[i])
     }
 
-    /// Advances over `span` of dimensionless time. With `record`, the span is cut at the
-    /// instants the sampling clock completes a period and the state is sampled there.
+    /// Advances over `span` of dimensionless time with the companion `numerics` asks for
+    /// ([`Numerics::companion`]). With `numerics.record`, the span is cut at the instants
+    /// the sampling clock completes a period and the state is sampled there.
     pub fn advance<M: Dynamics<N, NA>>(
         &mut self,
         model: &M,
         span: f64,
         settings: &SolverSettings,
-        method: Option<LyapunovMethod>,
-        d0: f64,
-        record: bool,
+        numerics: &Numerics,
     ) -> Result<(), SolverError> {
         self.samples.clear();
         self.samples_taken = 0;
-        if !record {
-            return self.integrate(model, span, settings, method, d0);
+        let companion = numerics.companion();
+        let d0 = numerics.d0;
+        if !numerics.record {
+            return self.integrate(model, span, settings, companion, d0);
         }
         let rate = model.sample_rate();
         let mut remaining = span;
@@ -163,12 +216,12 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
                 } else {
                     to_sample
                 };
-                self.integrate(model, piece, settings, method, d0)?;
+                self.integrate(model, piece, settings, companion, d0)?;
                 remaining -= piece;
                 self.sample_phase = 0.0;
                 self.take_sample(model);
             } else {
-                self.integrate(model, remaining, settings, method, d0)?;
+                self.integrate(model, remaining, settings, companion, d0)?;
                 self.sample_phase += remaining * rate;
                 remaining = 0.0;
             }
@@ -189,18 +242,30 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         model: &M,
         span: f64,
         settings: &SolverSettings,
-        method: Option<LyapunovMethod>,
+        companion: Option<Companion>,
         d0: f64,
     ) -> Result<(), SolverError> {
         if span <= 0.0 {
             return Ok(());
         }
-        let Some(method) = method else {
-            let mut y = self.state();
-            self.integrator
-                .advance(model, &mut y, span, settings, |y, _| model.normalize(y))?;
-            self.z[..N].copy_from_slice(&y);
-            return Ok(());
+        let method = match companion {
+            None => {
+                let mut y = self.state();
+                self.integrator
+                    .advance(model, &mut y, span, settings, |y, _| model.normalize(y))?;
+                self.z[..N].copy_from_slice(&y);
+                return Ok(());
+            }
+            Some(Companion::Integrals) => {
+                return self.integrator.advance(
+                    &model.integrals(),
+                    &mut self.z,
+                    span,
+                    settings,
+                    |z, _| model.normalize(z),
+                );
+            }
+            Some(Companion::Lyapunov(method)) => method,
         };
         match method {
             LyapunovMethod::TwoTrajectory => {
@@ -351,7 +416,8 @@ pub const MAX_SUBSTEPS_PER_CALL: f64 = 2.5e8;
 
 /// The integration and analysis settings every slave shares: the FMI parameters
 /// `steps_per_period`, `adaptive`, `tolerance`, `locate_contacts`, `lyapunov`,
-/// `lyapunov_d0` and `record_poincare`.
+/// `lyapunov_d0` and `record_poincare`, and the integrals switch (CombiningGear's
+/// `energy_balance`; SpurGearPair has none and keeps it off).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Numerics {
     /// Gill substeps per mesh period (fixed stepping) `[-]`.
@@ -368,6 +434,8 @@ pub struct Numerics {
     pub d0: f64,
     /// Record Poincaré samples.
     pub record: bool,
+    /// Carry the model's running integrals (not together with a Lyapunov method).
+    pub integrals: bool,
 }
 
 impl Default for Numerics {
@@ -380,6 +448,7 @@ impl Default for Numerics {
             lyapunov: 0,
             d0: 1e-4,
             record: false,
+            integrals: false,
         }
     }
 }
@@ -388,6 +457,29 @@ impl Numerics {
     /// The Lyapunov method, if on.
     pub fn method(&self) -> Option<LyapunovMethod> {
         LyapunovMethod::from_code(self.lyapunov)
+    }
+
+    /// The companion the engine carries: the Lyapunov perturbation if a method is on, else
+    /// the integrals if asked for (the two share the companion slots; see
+    /// [`Numerics::check_companion`]).
+    pub fn companion(&self) -> Option<Companion> {
+        match (self.method(), self.integrals) {
+            (Some(m), _) => Some(Companion::Lyapunov(m)),
+            (None, true) => Some(Companion::Integrals),
+            (None, false) => None,
+        }
+    }
+
+    /// Refuses a Lyapunov method together with the integrals: `integrals_name` is the FMI
+    /// name of the switch that asks for them.
+    pub fn check_companion(&self, integrals_name: &str) -> Result<(), String> {
+        if self.integrals && self.method().is_some() {
+            return Err(format!(
+                "{integrals_name} = true and lyapunov = {} cannot be combined (both use the state's companion slots): set one of them off",
+                self.lyapunov
+            ));
+        }
+        Ok(())
     }
 
     /// Solver settings at dimensionless mesh frequency `mesh_rate` (time unit: the inverse
@@ -434,6 +526,7 @@ impl Numerics {
         w.i32(self.lyapunov);
         w.f64(self.d0);
         w.bool(self.record);
+        w.bool(self.integrals);
     }
 
     /// Reads what [`Numerics::encode`] wrote.
@@ -446,6 +539,7 @@ impl Numerics {
             lyapunov: r.i32()?,
             d0: r.f64()?,
             record: r.bool()?,
+            integrals: r.bool()?,
         })
     }
 }
@@ -465,14 +559,7 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         let saved = self.clone();
         let settings = numerics.settings(mesh_rate);
         let result = self
-            .advance(
-                model,
-                span,
-                &settings,
-                numerics.method(),
-                numerics.d0,
-                numerics.record,
-            )
+            .advance(model, span, &settings, numerics)
             .map_err(SlaveError::from)
             .and_then(|()| self.check_finite(limit));
         if result.is_err() {

@@ -4,7 +4,8 @@
 
 use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
 use crate::model::{
-    state, Excitation, GearParameters, Loads, PairSystem, ReducedGear, TangentSystem, NA, NY,
+    integral, state, Excitation, GearParameters, IntegralSystem, Loads, PairSystem, ReducedGear,
+    TangentSystem, NA, NY,
 };
 use crate::slave::{Reader, Slave, SlaveError, Writer};
 use crate::solver::SolverSettings;
@@ -66,6 +67,7 @@ variable_table! {
     Lyapunov = 31 => int_param("lyapunov", 0, 0, 2, "Largest Lyapunov exponent: 0 off, 1 two-trajectory renormalisation, 2 variational"),
     LyapunovD0 = 32 => real_param("lyapunov_d0", 1e-4, None, Fixed, Range { min: crate::variables::Bound::Exclusive(0.0), max: crate::variables::Bound::Inclusive(1e-1) }, "Separation L0 of the two-trajectory method (22 dimensionless states)"),
     RecordPoincare = 33 => bool_param("record_poincare", false, "Record one Poincare sample per mesh period (phi = 0 mod 2 pi) into the poincare_* outputs; a communication step is then cut at each sample instant"),
+    EnergyBalance = 34 => bool_param("energy_balance", false, "Integrate the energy dissipated by damping and the work of the mesh excitation with the state (outputs dissipated_energy, excitation_work); not together with lyapunov > 0"),
     T1 = 40 => real_input("T1", TORQUE_T0, Some("N.m"), "Drive torque on pinion 1"),
     T2 = 41 => real_input("T2", TORQUE_T0, Some("N.m"), "Drive torque on pinion 2"),
     TL = 42 => real_input("TL", TL_BALANCED, Some("N.m"), "Load torque on the gear (balanced: (T1 + T2) r3 / r1)"),
@@ -103,6 +105,12 @@ variable_table! {
     A3 = 86 => calc_param("a3", None, Fixed, "Direction coefficient a3"),
     A4 = 87 => calc_param("a4", None, Fixed, "Direction coefficient a4"),
     A5 = 88 => calc_param("a5", None, Fixed, "Direction coefficient a5"),
+    Theta1 = 89 => real_output("theta1", None, Some("rad"), "Rotation angle of pinion 1 (from the deflection: (delta13 - u13.zeta + e1)/(a3 r1) + (r3/r1) theta3)"),
+    Theta2 = 90 => real_output("theta2", None, Some("rad"), "Rotation angle of pinion 2"),
+    MeshFrequency = 91 => real_output("mesh_frequency", None, Some("rad/s"), "Mesh frequency: rate of the mesh phase phi (omega omega_n in time excitation, z3 w3 in angle excitation)"),
+    Energy = 92 => real_output("energy", None, Some("J"), "Mechanical energy: kinetic energy of the rotations and bearing translations, bearing and mesh spring energy (1/2 k_k(t) f(delta_k)^2)"),
+    DissipatedEnergy = 93 => real_output("dissipated_energy", None, Some("J"), "Energy dissipated by bearing and mesh damping since initialization (with energy_balance; else 0)"),
+    ExcitationWork = 94 => real_output("excitation_work", None, Some("J"), "Work of the mesh stiffness variation and transmission error on the meshes since initialization, integral of sum_k (1/2 dk_k/dt f(delta_k)^2 - F_k de_k/dt) dt (with energy_balance; else 0)"),
 }
 
 seq!(K in 1..=128 {
@@ -170,6 +178,7 @@ impl Default for GearSlave {
 impl Dynamics<NY, NA> for ReducedGear {
     type Pair<'a> = PairSystem<'a>;
     type Tangent<'a> = TangentSystem<'a>;
+    type Integrals<'a> = IntegralSystem<'a>;
 
     fn pair(&self) -> PairSystem<'_> {
         PairSystem(self)
@@ -177,6 +186,10 @@ impl Dynamics<NY, NA> for ReducedGear {
 
     fn tangent(&self) -> TangentSystem<'_> {
         TangentSystem(self)
+    }
+
+    fn integrals(&self) -> IntegralSystem<'_> {
+        IntegralSystem::new(self)
     }
 
     fn normalize(&self, y: &mut [f64]) {
@@ -262,6 +275,14 @@ impl GearSlave {
                 .params
                 .omega
                 .max(f64::from(self.params.z3) * self.y()[state::THETA3_RATE].abs()),
+        }
+    }
+
+    /// Running integral `k` of [`integral`] `[J]`: 0 unless the engine carries them.
+    fn integral(&self, k: usize) -> f64 {
+        match self.numerics.companion() {
+            Some(crate::engine::Companion::Integrals) => self.engine.z[NY + k],
+            _ => 0.0,
         }
     }
 
@@ -357,8 +378,14 @@ impl Slave for GearSlave {
             A3 => d.a[2],
             A4 => d.a[3],
             A5 => d.a[4],
+            Theta1 => snap().theta[0],
+            Theta2 => snap().theta[1],
+            MeshFrequency => snap().mesh_frequency,
+            Energy => snap().energy,
+            DissipatedEnergy => self.integral(integral::DISSIPATED),
+            ExcitationWork => self.integral(integral::EXCITATION),
             Z1 | Z3 | Excitation | StepsPerPeriod | Adaptive | LocateContacts | Lyapunov
-            | RecordPoincare | PoincareCount | Contact13 | Contact23 => f64::NAN,
+            | RecordPoincare | EnergyBalance | PoincareCount | Contact13 | Contact23 => f64::NAN,
         }
     }
 
@@ -385,6 +412,7 @@ impl Slave for GearSlave {
             Some(GearVar::Adaptive) => self.numerics.adaptive,
             Some(GearVar::LocateContacts) => self.numerics.locate,
             Some(GearVar::RecordPoincare) => self.numerics.record,
+            Some(GearVar::EnergyBalance) => self.numerics.integrals,
             _ => false,
         }
     }
@@ -431,7 +459,9 @@ impl Slave for GearSlave {
             F13 | F23 | W1 | W2 | W3 | Theta3 | Phase | X1 | Y1 | Zb1 | X2 | Y2 | Zb2 | X3 | Y3
             | Zb3 | LyapunovSum | LyapunovTime | OmegaN | MeshPeriod | R1 | R3 | A1 | A2 | A3
             | A4 | A5 | Z1 | Z3 | Excitation | StepsPerPeriod | Adaptive | LocateContacts
-            | RecordPoincare | PoincareCount | Lyapunov | Contact13 | Contact23 => return,
+            | RecordPoincare | PoincareCount | Lyapunov | Contact13 | Contact23 | Theta1
+            | Theta2 | MeshFrequency | Energy | DissipatedEnergy | ExcitationWork
+            | EnergyBalance => return,
         }
         self.after_set();
     }
@@ -460,12 +490,16 @@ impl Slave for GearSlave {
             Some(GearVar::Adaptive) => self.numerics.adaptive = value,
             Some(GearVar::LocateContacts) => self.numerics.locate = value,
             Some(GearVar::RecordPoincare) => self.numerics.record = value,
+            Some(GearVar::EnergyBalance) => self.numerics.integrals = value,
             _ => return,
         }
         self.after_set();
     }
 
     fn initialize(&mut self) -> Result<(), SlaveError> {
+        self.numerics
+            .check_companion("energy_balance")
+            .map_err(SlaveError::Inconsistent)?;
         self.rebuild();
         let d = &self.model.derived;
         if !(d.omega_n.is_finite() && d.omega_n > 0.0) {

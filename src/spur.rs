@@ -3,7 +3,7 @@
 //! validated against a model with known answers. Time unit: the inverse natural frequency.
 #![forbid(unsafe_code)]
 
-use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
+use crate::engine::{Dynamics, Engine, NoIntegrals, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
 use crate::model::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 use crate::slave::{Reader, Slave, SlaveError, Writer};
 use crate::variable_table;
@@ -83,6 +83,7 @@ const DIVERGENCE_LIMIT: f64 = 1e8;
 impl Dynamics<SPUR_N, SPUR_NA> for SpurGearPair {
     type Pair<'a> = SpurPair<'a>;
     type Tangent<'a> = SpurTangent<'a>;
+    type Integrals<'a> = NoIntegrals<'a, SpurGearPair, SPUR_N, SPUR_NA>;
 
     fn pair(&self) -> SpurPair<'_> {
         SpurPair(self)
@@ -90,6 +91,10 @@ impl Dynamics<SPUR_N, SPUR_NA> for SpurGearPair {
 
     fn tangent(&self) -> SpurTangent<'_> {
         SpurTangent(self)
+    }
+
+    fn integrals(&self) -> Self::Integrals<'_> {
+        NoIntegrals(self)
     }
 
     fn normalize(&self, y: &mut [f64]) {

@@ -258,6 +258,14 @@ pub const UNITS: &[Unit] = &[
         display: None,
     },
     Unit {
+        name: "J",
+        kg: 1,
+        m: 2,
+        s: -2,
+        rad: 0,
+        display: None,
+    },
+    Unit {
         name: "s",
         kg: 0,
         m: 0,

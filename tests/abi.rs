@@ -745,7 +745,7 @@ fn free_instance_in_every_state() {
 fn unknown_value_references_in_get_and_set() {
     for state in [State::InitializationMode, State::StepComplete] {
         let f = Fmu::in_state("vr", state);
-        for bad in [0u32, 34, 999, u32::MAX] {
+        for bad in [0u32, 39, 999, u32::MAX] {
             let text = format!("unknown value reference {bad}");
             assert_rejected(&f, ERROR, &[&text, "fmi2GetReal"], |f| {
                 f.get_real(&[V::Omega as u32, bad]).err().unwrap_or(OK)

@@ -97,6 +97,19 @@ pub struct ReducedGear {
     torque_gain: f64,
 }
 
+/// What one evaluation of the oscillator computes besides the derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FieldParts {
+    /// θ₃″ `[-]`.
+    pub theta3_acc: f64,
+    /// Dimensionless mesh forces P13, P23 `[-]`.
+    pub p: [f64; 2],
+    /// sin(φ + ψₖ) `[-]`.
+    pub sin: [f64; 2],
+    /// cos(φ + ψₖ) `[-]`.
+    pub cos: [f64; 2],
+}
+
 /// Instantaneous quantities at one state, in physical units where stated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snapshot {
@@ -110,6 +123,13 @@ pub struct Snapshot {
     pub w: [f64; 3],
     /// Translations ζ `[m]`.
     pub translations: [f64; 9],
+    /// Pinion rotation angles θ₁, θ₂ `[rad]`, from the definition of δ13, δ23 (MODEL.md §3):
+    /// θₖ = (δₖ₃ − uₖ₃·ζ + eₖ)/(a₃ rₖ) + (r₃/rₖ) θ₃.
+    pub theta: [f64; 2],
+    /// Mesh frequency φ̇ `[rad/s]`: Ω in time excitation, z₃ θ̇₃ in angle excitation.
+    pub mesh_frequency: f64,
+    /// Mechanical energy `[J]` (see [`ReducedGear::energy`]).
+    pub energy: f64,
 }
 
 impl ReducedGear {
@@ -268,6 +288,19 @@ impl ReducedGear {
     /// speed θ₃′ and mesh phase φ; returns θ₃″.
     #[inline(always)]
     pub(crate) fn oscillator(&self, q: &[f64], theta3_rate: f64, phi: f64, dq: &mut [f64]) -> f64 {
+        self.oscillator_parts(q, theta3_rate, phi, dq).theta3_acc
+    }
+
+    /// [`ReducedGear::oscillator`], also returning the mesh forces and phase sines and
+    /// cosines it evaluated on the way (for the power terms of [`super::energy`]).
+    #[inline(always)]
+    pub(crate) fn oscillator_parts(
+        &self,
+        q: &[f64],
+        theta3_rate: f64,
+        phi: f64,
+        dq: &mut [f64],
+    ) -> FieldParts {
         let q: [f64; NX] = std::array::from_fn(|i| q[i]);
         let (sin, cos) = self.phases(phi);
         let p = self.mesh_forces([q[D13], q[D23]], [q[D13_RATE], q[D23_RATE]], sin);
@@ -277,7 +310,12 @@ impl ReducedGear {
         let dq = &mut dq[..NX];
         dq[..NQ].copy_from_slice(&q[X_RATE..]);
         dq[NQ..].copy_from_slice(&acc);
-        theta3_acc
+        FieldParts {
+            theta3_acc,
+            p,
+            sin,
+            cos,
+        }
     }
 
     /// Slopes g′(Δ13), g′(Δ23) of the dead zone at the oscillatory state `q`.
@@ -328,7 +366,8 @@ impl ReducedGear {
         dv[NQ..].copy_from_slice(&acc);
     }
 
-    /// Forces, contact states, speeds and translations at state `y`.
+    /// Forces, contact states, speeds, angles, translations, mesh frequency and mechanical
+    /// energy at state `y`.
     pub fn snapshot(&self, y: &[f64; NY]) -> Snapshot {
         let p = &self.params;
         let d = &self.derived;
@@ -358,12 +397,22 @@ impl ReducedGear {
         for i in 0..9 {
             translations[i] = y[X + i] * p.bc;
         }
+        let mut theta = [0.0; 2];
+        for k in 0..2 {
+            let u_dot: f64 = (0..9).map(|i| self.u[k][i] * y[X + i]).sum();
+            let e = p.en * sin[k];
+            theta[k] =
+                p.bc * (y[D13 + k] - u_dot + e) / (d.a[2] * d.r[k]) + d.r[2] / d.r[k] * y[THETA3];
+        }
         Snapshot {
             p: pk,
             force: [pk[0] * p.km[0] * p.bc, pk[1] * p.km[0] * p.bc],
             contact: [contact(y[D13]), contact(y[D23])],
             w,
             translations,
+            theta,
+            mesh_frequency: wn * phase_rate,
+            energy: self.energy_at(y, &w, sin),
         }
     }
 

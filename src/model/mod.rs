@@ -1,18 +1,20 @@
 //! The combining spiral gear model of MODEL.md: geometry (§2), mesh deflections and
-//! forces (§3–4), and the reduced dimensionless equations of motion (§6–7); and the
-//! single-degree-of-freedom spur gear pair used to validate the harness.
+//! forces (§3–4), the reduced dimensionless equations of motion (§6–7) and their energy
+//! balance; and the single-degree-of-freedom spur gear pair used to validate the harness.
 //!
 //! Physics only: no FMI, no solver, no `unsafe`. The vector fields implement
 //! [`crate::solver::OdeSystem`] so any stepper can integrate them.
 #![forbid(unsafe_code)]
 
 mod dynamics;
+mod energy;
 mod parameters;
 mod spur;
 mod tangent;
 mod trig;
 
 pub use dynamics::{dead_zone, dead_zone_slope, state, ReducedGear, Snapshot, NX, NY};
+pub use energy::{integral, IntegralSystem};
 pub use parameters::{Derived, Excitation, GearParameters, Loads};
 pub use spur::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 pub use tangent::{PairSystem, TangentSystem, NA, NQ};
