@@ -1,8 +1,10 @@
 """``./scripts/gear``: the command line of the harness.
 
 Subcommands: ``sweep`` (bifurcation diagram with λ₁, :mod:`gearsim.sweep`), ``plane``
-(parameter-plane cell map, :mod:`gearsim.plane`, registered when that module exists) and
-``paper`` (figure presets, :mod:`gearsim.paper`). Run ``./scripts/gear SUBCOMMAND --help``.
+(parameter-plane cell map, :mod:`gearsim.plane`, registered when that module exists),
+``paper`` (figure presets, :mod:`gearsim.paper`), ``couple`` (a drivetrain run-up co-simulated
+with motor and load FMUs, :mod:`gearsim.couple`) and ``ssp`` (write that drivetrain as an SSP
+file). Run ``./scripts/gear SUBCOMMAND --help``.
 
 Shared conventions (helpers for the subcommands' ``register`` functions):
 
@@ -105,11 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="gear",
         description="Analysis harness of the CombiningGear FMU (and any gear FMU with the same "
-                    "conventions): bifurcation sweeps with λ₁, parameter planes, paper figures.",
+                    "conventions): bifurcation sweeps with λ₁, parameter planes, paper figures, "
+                    "and drivetrain co-simulation.",
     )
     sub = ap.add_subparsers(dest="command", metavar="SUBCOMMAND")
     sub.required = True
-    from . import paper, sweep
+    from . import couple, paper, sweep
 
     sweep.register(sub)
     if importlib.util.find_spec("gearsim.plane") is not None:
@@ -126,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             plane.register(sub)
     paper.register(sub)
+    couple.register(sub)
     return ap
 
 

@@ -173,12 +173,13 @@ class _Log:
     #: Print the FMU's error messages to stderr as they come (the exceptions carry them anyway).
     print_errors = False
 
-    def take(self, instance: str) -> str:
-        """The error/warning messages logged by ``instance`` since the last take, joined."""
+    def take(self, instance: str, min_status: int = 1) -> str:
+        """The messages of status ``min_status`` or above (default: warnings and errors)
+        logged by ``instance`` since the last take, joined; the others are dropped."""
         q = self._last.get(instance)
         if not q:
             return ""
-        msgs = [text for status, text in q if status >= 1]
+        msgs = [text for status, text in q if status >= min_status]
         q.clear()
         return " | ".join(msgs)
 

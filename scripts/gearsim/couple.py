@@ -1,0 +1,438 @@
+"""``./scripts/gear couple``: a drivetrain run-up through resonance, co-simulated by the
+harness's master (:mod:`gearsim.master`) over the connections of an SSP file
+(:mod:`gearsim.drivetrain`); and ``./scripts/gear ssp``, which writes that file.
+
+:func:`run` drives the system from t = 0 to the stop time in communication steps of
+``1/steps_per_period`` of the *current* mesh period 2π/Ω (Ω = CombiningGear's
+``mesh_frequency``, z₃ w₃ in angle excitation), or of a fixed size, with Gauss–Seidel or
+Jacobi coupling, state save before each step and rewind on a failed or rejected step. A step
+is rejected when the mesh phase advanced by more than 1.5 × 2π/steps_per_period in it (the
+mesh frequency changed too fast for the step chosen at its start).
+
+Every step's row goes to ``DIR/history.csv`` as it is computed:
+
+=====================  ==========================================================================
+column                 meaning [unit]
+=====================  ==========================================================================
+time                   communication point [s]
+h                      the step that ended here [s] (0 in the first row)
+w1, w2, w3             pinion and gear speeds [rad/s]
+mesh_frequency         Ω, the mesh phase rate [rad/s] (= z₃ w₃ in angle excitation)
+delta13, delta23       dimensionless mesh deflections δ/b_c [-]
+delta13_rate, …        their rates dΔ/dτ, τ = ωₙ t [-]
+F13, F23               mesh forces [N]
+T1, T2, TL             the torques the gear was held at over the step that ended here [N·m]
+                       (first row: the values it starts with)
+theta1 theta2 theta3   body rotation angles [rad]
+phase                  mesh phase φ ∈ [0, 2π) [rad]
+energy                 mechanical energy of the transmission [J]
+dissipated_energy      energy dissipated by damping since t = 0 [J]
+excitation_work        work of the mesh excitation since t = 0 [J]
+w_ref1, w_ref2         the motors' speed set-points [rad/s]
+=====================  ==========================================================================
+
+:func:`power_balance` checks the run against the energy balance of the transmission
+(:mod:`gearsim.runup` plots it): Σ(T₁Δθ₁ + T₂Δθ₂) − ΣT_LΔθ₃ = ΔE + E_d − W_exc.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+import time as _time
+from dataclasses import asdict
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .drivetrain import COMPONENTS, RunUp, gear_constants, read_ssp, write_ssp
+from .fmu import REPO_ROOT, resolve_fmu
+from .master import CouplingError, Master, StepRejected
+
+__all__ = ["COLUMNS", "run", "power_balance", "default_ssp", "build_ssp", "register",
+           "compare_with_fmpy", "load_history"]
+
+#: history.csv columns, in order.
+COLUMNS = ("time", "h", "w1", "w2", "w3", "mesh_frequency", "delta13", "delta23",
+           "delta13_rate", "delta23_rate", "F13", "F23",
+           "T1", "T2", "TL", "theta1", "theta2", "theta3", "phase", "energy",
+           "dissipated_energy", "excitation_work", "w_ref1", "w_ref2")
+
+#: Gear outputs read after every step.
+GEAR_OUTPUTS = ("w1", "w2", "w3", "mesh_frequency", "delta13", "delta23", "delta13_rate",
+                "delta23_rate", "F13", "F23",
+                "theta1", "theta2", "theta3", "phase", "energy", "dissipated_energy",
+                "excitation_work")
+
+#: Where ./scripts/package writes the default drivetrain.
+DEFAULT_SSP = REPO_ROOT / "target" / "ssp" / "Drivetrain.ssp"
+FMU_DIR = REPO_ROOT / "target" / "fmu"
+
+
+# ------------------------------------------------------------------------------------------------
+# The SSP files
+# ------------------------------------------------------------------------------------------------
+
+
+def partner_fmus(build: bool = True) -> dict[str, pathlib.Path]:
+    """The three FMUs the drivetrain uses (``target/fmu``), built by ``./scripts/package``
+    when one is missing and ``build`` is true."""
+    paths = {m: FMU_DIR / f"{m}.fmu" for m in sorted(set(COMPONENTS.values()))}
+    if build and not all(p.is_file() for p in paths.values()):
+        print("gear couple: FMUs missing in target/fmu, running ./scripts/package", file=sys.stderr)
+        subprocess.run([str(REPO_ROOT / "scripts" / "package")], cwd=REPO_ROOT, check=True)
+    for m, p in paths.items():
+        if not p.is_file():
+            raise FileNotFoundError(f"{p} not found (./scripts/package builds it)")
+    return paths
+
+
+def build_ssp(path: str | os.PathLike, runup: RunUp = RunUp(),
+              fmus: Mapping[str, str | os.PathLike] | None = None) -> pathlib.Path:
+    """Write the drivetrain SSP of ``runup`` to ``path`` (FMUs from target/fmu unless given)."""
+    fmus = dict(fmus) if fmus is not None else partner_fmus()
+    constants = gear_constants(fmus["CombiningGear"], runup.gear)
+    desc = (f"CombiningGear run-up: motors ramp the mesh frequency from omega = "
+            f"{runup.omega_start:g} to {runup.omega_end:g} (x omega_n = {constants['omega_n']:.6g} "
+            f"rad/s) between t = {runup.t_ramp_start:g} s and {runup.t_ramp_end:g} s; load "
+            f"{1 - runup.quadratic_share:g} constant + {runup.quadratic_share:g} quadratic drag. "
+            "Recommended master: Gauss-Seidel, communication step 1/16 of the mesh period.")
+    return write_ssp(path, runup.parameters(constants), fmus, runup.stop, description=desc)
+
+
+def default_ssp(build: bool = True) -> pathlib.Path:
+    """``target/fmu/../ssp/Drivetrain.ssp`` (the default run-up), written when missing."""
+    if not DEFAULT_SSP.is_file() and build:
+        build_ssp(DEFAULT_SSP)
+    if not DEFAULT_SSP.is_file():
+        raise FileNotFoundError(f"{DEFAULT_SSP} not found (./scripts/package writes it)")
+    return DEFAULT_SSP
+
+
+# ------------------------------------------------------------------------------------------------
+# The run
+# ------------------------------------------------------------------------------------------------
+
+
+def _row(m: Master, h: float) -> list[float]:
+    v = m.values
+    g = {n: v[("gear", n)] for n in GEAR_OUTPUTS}
+    return [m.time, h, g["w1"], g["w2"], g["w3"], g["mesh_frequency"], g["delta13"],
+            g["delta23"], g["delta13_rate"], g["delta23_rate"], g["F13"], g["F23"], m.applied("gear", "T1"), m.applied("gear", "T2"),
+            m.applied("gear", "TL"), g["theta1"], g["theta2"], g["theta3"], g["phase"],
+            g["energy"], g["dissipated_energy"], g["excitation_work"],
+            v[("motor1", "w_ref")], v[("motor2", "w_ref")]]
+
+
+def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
+        stop: float | None = None, method: str = "gauss-seidel",
+        steps_per_period: int = 16, step: float | None = None, start_inputs: str = "outputs",
+        check_repeat: int = 0, rewind: bool = True, progress: bool = True,
+        parameters: Mapping[str, Any] | None = None, max_steps: int = 50_000_000) -> dict:
+    """Co-simulate the drivetrain of ``ssp`` from 0 to ``stop`` [s] (default: the SSP's
+    default experiment) and return ``{"history": array (rows × COLUMNS), "summary": dict}``;
+    with ``out``, also write ``out/history.csv`` as it goes and ``out/summary.json``.
+
+    - ``steps_per_period``: communication steps per current mesh period (step =
+      2π/(Ω · steps_per_period)); ``step`` [s] instead fixes it;
+    - ``method``: ``gauss-seidel`` (SSD order: motors, load, then the gear) or ``jacobi``;
+    - ``start_inputs``: ``outputs`` or ``zero`` (Jacobi; fmpy.ssp's convention);
+    - ``check_repeat`` = k > 0: every k-th step is repeated from the saved FMU states and must
+      be bit-identical (:class:`gearsim.master.CouplingError` otherwise);
+    - ``rewind``: save the states before each step so a failed or rejected step is repeated
+      with half the step size (off: a failure ends the run);
+    - ``parameters``: overrides of the SSP's parameter set, by hierarchical name.
+    """
+    if steps_per_period < 1:
+        raise ValueError(f"steps_per_period = {steps_per_period} must be >= 1")
+    if step is not None and not (math.isfinite(step) and step > 0):
+        raise ValueError(f"step = {step!r} s must be positive")
+    system = read_ssp(ssp)
+    missing = [c for c in COMPONENTS if c not in system.components]
+    if missing:
+        raise ValueError(f"{ssp}: the drivetrain needs components {', '.join(COMPONENTS)}; "
+                         f"missing {', '.join(missing)}")
+    stop = float(stop if stop is not None else (system.stop or 1.0))
+    if not (math.isfinite(stop) and stop > 0):
+        raise ValueError(f"stop = {stop!r} s must be positive")
+    out_dir = pathlib.Path(out) if out is not None else None
+    rows: list[list[float]] = []
+    started = _time.perf_counter()
+    record = {"gear": list(GEAR_OUTPUTS), "motor1": ["w_ref"], "motor2": ["w_ref"]}
+    with Master(system, method=method, start_inputs=start_inputs, record=record,
+                parameters=parameters) as m:
+        constants = {n: m.get("gear", n) for n in ("omega_n", "r1", "r3", "b")}
+        z3 = m.units["gear"].slave.getInteger([m.units["gear"].vr("z3")])[0]
+        target = 2 * math.pi / steps_per_period
+
+        def accept(master: Master, h: float) -> None:
+            # The mesh phase advance over the step, from the mesh frequency at both ends.
+            om0 = abs(omega_before)
+            om1 = abs(master.values[("gear", "mesh_frequency")])
+            if 0.5 * (om0 + om1) * h > 1.5 * target:
+                raise StepRejected(f"mesh phase advanced {0.5 * (om0 + om1) * h:.3f} rad "
+                                   f"(> 1.5 x {target:.3f})")
+
+        writer = fh = None
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            fh = open(out_dir / "history.csv", "w", newline="")
+            writer = csv.writer(fh)
+            writer.writerow(COLUMNS)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=stop, unit="s", desc="couple", dynamic_ncols=True,
+                       bar_format="{l_bar}{bar}| {n:.4f}/{total:.4f} s [{elapsed}<{remaining}]"
+                                  " {postfix}")
+        try:
+            rows.append(_row(m, 0.0))
+            if writer:
+                writer.writerow(rows[-1])
+            last_shown = 0.0
+            while m.time < stop:
+                if len(rows) > max_steps:
+                    raise CouplingError(f"more than {max_steps} steps; stopping")
+                omega_before = m.values[("gear", "mesh_frequency")]
+                if step is not None:
+                    h = step
+                else:
+                    h = target / max(abs(omega_before), 1e-9)
+                    h = min(h, 1e-3)  # a gear at rest: still step (and see it move)
+                    if m.time + h > stop or stop - (m.time + h) < 1e-3 * h:
+                        h = stop - m.time
+                verify = check_repeat > 0 and (m.steps + 1) % check_repeat == 0
+                h = m.step(h, accept=None if step is not None else accept, rewind=rewind,
+                           verify_repeat=verify, min_step=1e-6 * h)
+                rows.append(_row(m, h))
+                if writer:
+                    writer.writerow(rows[-1])
+                    if len(rows) % 2000 == 0:
+                        fh.flush()
+                if bar is not None and (m.time - last_shown > stop / 500 or m.time >= stop):
+                    bar.update(m.time - last_shown)
+                    last_shown = m.time
+                    bar.set_postfix_str(f"Ω = {m.values[('gear', 'mesh_frequency')]:.0f} rad/s, "
+                                        f"{m.steps} steps, {m.rejected} rejected")
+        finally:
+            if bar is not None:
+                bar.close()
+            if fh is not None:
+                fh.close()
+        steps, rejected, repeated = m.steps, m.rejected, m.repeated
+    elapsed = _time.perf_counter() - started
+    history = np.asarray(rows, dtype=float)
+    summary = {
+        "ssp": str(ssp), "stop": stop, "method": method, "start_inputs": start_inputs,
+        "steps_per_period": None if step is not None else steps_per_period, "step": step,
+        "steps": steps, "rejected_steps": rejected, "repeated_steps": repeated,
+        "cpu_seconds": elapsed, "omega_n": constants["omega_n"], "z3": z3,
+        "r1": constants["r1"], "r3": constants["r3"], "b": constants["b"],
+        "parameters": {k: v for k, (_t, v) in system.parameters.items()}
+        | {k: str(v) for k, v in (parameters or {}).items()},
+        "power_balance": power_balance(history),
+    }
+    if out_dir is not None:
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return {"history": history, "summary": summary}
+
+
+def column(history: np.ndarray, name: str) -> np.ndarray:
+    """One column of a history array by name."""
+    return history[:, COLUMNS.index(name)]
+
+
+def load_history(path: str | os.PathLike) -> np.ndarray:
+    """Read a history.csv written by :func:`run` (columns :data:`COLUMNS`)."""
+    with open(path, newline="") as f:
+        header = next(csv.reader(f))
+    if tuple(header[:len(COLUMNS)]) != COLUMNS:
+        raise ValueError(f"{path}: not a couple history (columns {header[:4]}...)")
+    return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def power_balance(history: np.ndarray) -> dict:
+    """The energy balance of the transmission over the history, at the gear's ports [J]:
+
+    - ``input_work`` W_in = Σ (T₁ Δθ₁ + T₂ Δθ₂), ``load_work`` W_L = Σ T_L Δθ₃, exact for the
+      torques held over each step;
+    - ``delta_energy`` ΔE, ``dissipated`` E_d, ``excitation_work`` W_exc from the gear;
+    - ``residual`` W_in − W_L − ΔE − E_d + W_exc, also relative to W_in and to E_d + |W_exc|.
+    """
+    c = lambda n: column(history, n)  # noqa: E731
+    d = lambda n: np.diff(c(n))  # noqa: E731
+    w_in = float(np.sum(c("T1")[1:] * d("theta1")) + np.sum(c("T2")[1:] * d("theta2")))
+    w_load = float(np.sum(c("TL")[1:] * d("theta3")))
+    de = float(c("energy")[-1] - c("energy")[0])
+    ed = float(c("dissipated_energy")[-1] - c("dissipated_energy")[0])
+    wx = float(c("excitation_work")[-1] - c("excitation_work")[0])
+    r = w_in - w_load - de - ed + wx
+    return {"input_work": w_in, "load_work": w_load, "delta_energy": de, "dissipated": ed,
+            "excitation_work": wx, "residual": r,
+            "residual_per_input_work": r / w_in if w_in else float("nan"),
+            "residual_per_dissipated_and_excitation": r / (ed + abs(wx)) if ed + abs(wx) else
+            float("nan")}
+
+
+# ------------------------------------------------------------------------------------------------
+# fmpy.ssp
+# ------------------------------------------------------------------------------------------------
+
+
+def compare_with_fmpy(ssp: str | os.PathLike, history: np.ndarray, step: float,
+                      stop: float) -> dict:
+    """Run ``fmpy.ssp.simulation.simulate_ssp`` on ``ssp`` with the same fixed ``step`` and
+    ``stop`` (and the SSP's parameter set) and compare with a harness ``history`` computed with
+    that step. fmpy labels each row with the start of the step whose end values it holds, so
+    its row k is compared with the harness row k + 1. Returns the largest absolute and relative
+    differences per compared column (relative to the column's range) and the fmpy result."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from .drivetrain import fmpy_parameter_set
+
+    result = simulate_ssp(str(ssp), stop_time=stop, step_size=step,
+                          parameter_set=fmpy_parameter_set(ssp))
+    names = {"w1": "gear.w1", "w2": "gear.w2", "w3": "gear.w3", "delta13": "gear.delta13",
+             "delta23": "gear.delta23", "F13": "gear.F13", "F23": "gear.F23",
+             "theta3": "gear.theta3", "mesh_frequency": "gear.mesh_frequency",
+             "energy": "gear.energy"}
+    n = min(len(result), len(history) - 1)
+    diffs = {}
+    for col, path in names.items():
+        ours = column(history, col)[1:n + 1]
+        theirs = np.asarray(result[path][:n], dtype=float)
+        span = float(np.ptp(ours)) or 1.0
+        worst = float(np.max(np.abs(ours - theirs))) if n else float("nan")
+        diffs[col] = {"max_abs": worst, "max_rel_to_range": worst / span}
+    times = np.asarray(result["time"][:n], dtype=float) + step
+    return {"rows": n, "time_offset_max": float(np.max(np.abs(times - column(history, "time")[1:n + 1]))),
+            "columns": diffs, "result": result}
+
+
+# ------------------------------------------------------------------------------------------------
+# Command line
+# ------------------------------------------------------------------------------------------------
+
+
+def _runup_from_args(a) -> RunUp:
+    r = RunUp()
+    changes = {k: getattr(a, k) for k in ("omega_start", "omega_end", "t_ramp_start",
+                                           "t_ramp_end", "stop") if getattr(a, k) is not None}
+    gear = {}
+    for item in a.gear or []:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"gear ssp: --gear {item!r}: expected NAME=VALUE")
+        gear[name.strip()] = float(value) if value.strip() not in ("true", "false") else \
+            value.strip() == "true"
+    try:
+        return r.replace(**changes, gear=gear)
+    except ValueError as e:
+        raise SystemExit(f"gear ssp: {e}") from None
+
+
+def _cmd_ssp(a) -> int:
+    path = build_ssp(a.out, _runup_from_args(a))
+    print(path)
+    return 0
+
+
+def _cmd_couple(a) -> int:
+    from . import runup as plots
+
+    ssp = pathlib.Path(a.ssp) if a.ssp else default_ssp()
+    out = pathlib.Path(a.out)
+    overrides = {}
+    for item in a.set or []:
+        name, sep, value = item.partition("=")
+        if not sep or "." not in name:
+            raise SystemExit(f"gear couple: --set {item!r}: expected COMPONENT.NAME=VALUE")
+        overrides[name.strip()] = value.strip()
+    try:
+        res = run(ssp, out, stop=a.stop, method=a.method, steps_per_period=a.steps_per_period,
+                  step=a.step, start_inputs=a.start_inputs, check_repeat=a.check_repeat,
+                  rewind=not a.no_rewind, progress=not a.quiet, parameters=overrides)
+    except (ValueError, FileNotFoundError, CouplingError) as e:
+        raise SystemExit(f"gear couple: {e}") from None
+    summary = res["summary"]
+    figures = plots.plot_all(res["history"], summary, out)
+    if a.compare_fmpy:
+        step = a.step if a.step is not None else None
+        if step is None:
+            raise SystemExit("gear couple: --compare-fmpy needs a fixed --step (fmpy.ssp steps "
+                             "at a fixed size)")
+        cmp = compare_with_fmpy(ssp, res["history"], step, summary["stop"])
+        cmp.pop("result")
+        summary["fmpy_ssp"] = cmp
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    pb = summary["power_balance"]
+    print(f"gear couple: {summary['steps']} steps ({summary['rejected_steps']} rejected) in "
+          f"{summary['cpu_seconds']:.1f} s; power balance: W_in = {pb['input_work']:.6g} J, "
+          f"W_load = {pb['load_work']:.6g} J, dE = {pb['delta_energy']:.6g} J, E_d = "
+          f"{pb['dissipated']:.6g} J, W_exc = {pb['excitation_work']:.6g} J, residual "
+          f"{pb['residual']:.3e} J ({pb['residual_per_input_work']:.2e} of W_in, "
+          f"{pb['residual_per_dissipated_and_excitation']:.2e} of E_d + |W_exc|)")
+    if "fmpy_ssp" in summary:
+        worst = max(v["max_rel_to_range"] for v in summary["fmpy_ssp"]["columns"].values())
+        print(f"gear couple: fmpy.ssp vs harness: largest difference {worst:.3e} of a column's "
+              f"range over {summary['fmpy_ssp']['rows']} rows")
+    for f in figures:
+        print(f)
+    print(out / "history.csv")
+    return 0
+
+
+def register(sub) -> None:
+    """Add the ``couple`` and ``ssp`` subcommands."""
+    p = sub.add_parser(
+        "couple", help="co-simulate the drivetrain run-up (motors + CombiningGear + load)",
+        description="Co-simulate the drivetrain of an SSP file (default: target/ssp/Drivetrain"
+                    ".ssp, a run-up through the mesh resonance) with the harness's master; "
+                    "write DIR/history.csv, DIR/summary.json and the figures speeds.png, "
+                    "mesh.png and runup.png.")
+    p.add_argument("--ssp", metavar="FILE", help="the SSP (default: target/ssp/Drivetrain.ssp, "
+                   "written by ./scripts/package)")
+    p.add_argument("--stop", type=float, metavar="T", help="stop time [s] (default: the SSP's)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--method", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    p.add_argument("--steps-per-period", type=int, default=16, metavar="N",
+                   help="communication steps per current mesh period (default 16)")
+    p.add_argument("--step", type=float, metavar="H", help="fixed communication step [s] "
+                   "instead of a fraction of the mesh period")
+    p.add_argument("--start-inputs", choices=("outputs", "zero"), default="outputs",
+                   help="Jacobi: the first step's inputs (zero: as fmpy.ssp)")
+    p.add_argument("--check-repeat", type=int, default=0, metavar="K",
+                   help="repeat every K-th step from the saved FMU states and require "
+                        "bit-identical outputs")
+    p.add_argument("--no-rewind", action="store_true",
+                   help="do not save the FMU states before each step (a failed step then ends "
+                        "the run)")
+    p.add_argument("--set", nargs="+", metavar="COMPONENT.NAME=VALUE",
+                   help="override SSP parameters, e.g. gear.En=0.5 motor1.Kp=3")
+    p.add_argument("--compare-fmpy", action="store_true",
+                   help="also run fmpy.ssp.simulate_ssp with the same fixed --step and report "
+                        "the difference")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_couple)
+
+    q = sub.add_parser(
+        "ssp", help="write the drivetrain SSP file (motors + CombiningGear + load)",
+        description="Write the drivetrain run-up as an SSP 1.0 file with the FMUs of "
+                    "target/fmu (./scripts/package builds them).")
+    q.add_argument("--out", required=True, metavar="FILE")
+    d = RunUp()
+    q.add_argument("--omega-start", type=float, help=f"ω at the start (default {d.omega_start})")
+    q.add_argument("--omega-end", type=float, help=f"ω after the ramp (default {d.omega_end})")
+    q.add_argument("--t-ramp-start", type=float, help=f"ramp start [s] (default {d.t_ramp_start})")
+    q.add_argument("--t-ramp-end", type=float, help=f"ramp end [s] (default {d.t_ramp_end})")
+    q.add_argument("--stop", type=float, help=f"default stop time [s] (default {d.stop})")
+    q.add_argument("--gear", nargs="+", metavar="NAME=VALUE",
+                   help="further CombiningGear parameters, e.g. En=0.5")
+    q.set_defaults(func=_cmd_ssp)
