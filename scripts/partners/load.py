@@ -28,13 +28,13 @@ class Load(PartnerSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.real("w", 373.76, Fmi2Causality.input, "rad/s", "Gear speed")
+        self.real("w", 373.73, Fmi2Causality.input, "rad/s", "Gear speed")
         self.real("TL", 2330.43, Fmi2Causality.output, "N.m", "Load torque on the gear")
         # Defaults: 70 % constant and 30 % quadratic drag at the run-up's start speed, where
         # the balanced load of MODEL.md section 8 is 2330.43 N.m.
         self.real("T0", 1631.30, _P, "N.m", "Constant load torque", low=-1e7, high=1e7)
         self.real("c1", 0.0, _P, "N.m.s/rad", "Viscous drag coefficient", low=-1e7, high=1e7)
-        self.real("c2", 5.0047e-3, _P, "N.m.s2/rad2", "Quadratic drag coefficient",
+        self.real("c2", 5.0056e-3, _P, "N.m.s2/rad2", "Quadratic drag coefficient",
                   low=-1e7, high=1e7)
 
     def torque(self) -> float:

@@ -47,16 +47,17 @@ class Motor(PartnerSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         # Defaults: the run-up of ./scripts/gear couple, pinion speed for mesh frequencies
-        # omega = 1.3 -> 1.8 (MODEL.md section 8: omega_n = 19261.2 rad/s, z1 = 23).
-        self.real("w", 1088.65, Fmi2Causality.input, "rad/s",
+        # omega = 1.3 -> 1.8 (MODEL.md section 8: omega_n = 19261.2 rad/s, z1 = 23); the harness
+        # sets them from the gear FMU (gearsim.drivetrain.RunUp).
+        self.real("w", 1088.68, Fmi2Causality.input, "rad/s",
                   "Speed of the driven shaft")
         self.real("T", 400.0, Fmi2Causality.output, "N.m",
                   "Drive torque on the shaft; its start value is the torque at t = 0",
                   initial=Fmi2Initial.exact)
-        self.real("w_ref", 1088.65, Fmi2Causality.output, "rad/s", "Speed set-point")
-        self.real("w_start", 1088.65, _P, "rad/s", "Set-point before the ramp",
+        self.real("w_ref", 1088.68, Fmi2Causality.output, "rad/s", "Speed set-point")
+        self.real("w_start", 1088.68, _P, "rad/s", "Set-point before the ramp",
                   low=-1e6, high=1e6)
-        self.real("w_end", 1507.36, _P, "rad/s", "Set-point after the ramp", low=-1e6, high=1e6)
+        self.real("w_end", 1507.40, _P, "rad/s", "Set-point after the ramp", low=-1e6, high=1e6)
         self.real("t_ramp_start", 0.05, _P, "s", "Start of the set-point ramp", low=0.0)
         self.real("t_ramp_end", 2.05, _P, "s", "End of the set-point ramp (>= t_ramp_start)",
                   low=0.0)
