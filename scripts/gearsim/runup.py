@@ -209,8 +209,8 @@ def plot_mesh(history: np.ndarray, summary: dict, path: pathlib.Path) -> pathlib
     if b_half is not None:
         for s in (1, -1):
             a.axhline(s * b_half, color="k", lw=0.7, ls=":")
-        a.annotate("backlash ±b", (t[0], b_half), textcoords="offset points", xytext=(4, 3),
-                   fontsize=7)
+        a.annotate("backlash ±b", (t[-1], b_half), textcoords="offset points", xytext=(-4, 3),
+                   ha="right", fontsize=7)
     a.set_ylabel(r"deflection $\delta/b_c$ [-]")
     a.legend(loc="upper right", fontsize=8)
     a.grid(alpha=0.3)
@@ -227,7 +227,7 @@ def plot_mesh(history: np.ndarray, summary: dict, path: pathlib.Path) -> pathlib
     period = 2 * math.pi / max(abs(float(_col(history, "mesh_frequency")[k])), 1e-9)
     sel = (t >= t[k] - 2.5 * period) & (t <= t[k] + 2.5 * period)
     if np.count_nonzero(sel) > 8:
-        ins = a.inset_axes([0.07, 0.58, 0.3, 0.34])
+        ins = a.inset_axes([0.07, 0.64, 0.28, 0.28])
         ins.plot((t[sel] - t[k]) * 1e3, d13[sel], lw=0.9, color="C0")
         if b_half is not None:
             for s_ in (1, -1):
