@@ -37,22 +37,21 @@ w_ref1, w_ref2         the motors' speed set-points [rad/s]
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
 import os
 import pathlib
+import re
 import subprocess
 import sys
 import time as _time
-from dataclasses import asdict
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
 from .drivetrain import COMPONENTS, RunUp, gear_constants, read_ssp, write_ssp
-from .fmu import REPO_ROOT, resolve_fmu
+from .fmu import REPO_ROOT
 from .master import CouplingError, Master, StepRejected
 
 __all__ = ["COLUMNS", "run", "power_balance", "default_ssp", "build_ssp", "register",
@@ -325,13 +324,22 @@ def _runup_from_args(a) -> RunUp:
     r = RunUp()
     changes = {k: getattr(a, k) for k in ("omega_start", "omega_end", "t_ramp_start",
                                            "t_ramp_end", "stop") if getattr(a, k) is not None}
-    gear = {}
+    gear: dict[str, Any] = {}
     for item in a.gear or []:
         name, sep, value = item.partition("=")
+        value = value.strip()
         if not sep:
             raise SystemExit(f"gear ssp: --gear {item!r}: expected NAME=VALUE")
-        gear[name.strip()] = float(value) if value.strip() not in ("true", "false") else \
-            value.strip() == "true"
+        # Written as ssv:Boolean, ssv:Integer or ssv:Real by the value's Python type.
+        if value in ("true", "false"):
+            gear[name.strip()] = value == "true"
+        elif re.fullmatch(r"[+-]?\d+", value):
+            gear[name.strip()] = int(value)
+        else:
+            try:
+                gear[name.strip()] = float(value)
+            except ValueError:
+                raise SystemExit(f"gear ssp: --gear {item!r}: not a number") from None
     try:
         return r.replace(**changes, gear=gear)
     except ValueError as e:
@@ -339,7 +347,12 @@ def _runup_from_args(a) -> RunUp:
 
 
 def _cmd_ssp(a) -> int:
-    path = build_ssp(a.out, _runup_from_args(a))
+    from .fmu import FMUError
+
+    try:
+        path = build_ssp(a.out, _runup_from_args(a))
+    except (KeyError, ValueError, FileNotFoundError, FMUError) as e:
+        raise SystemExit(f"gear ssp: {e.args[0] if e.args else e}") from None
     print(path)
     return 0
 

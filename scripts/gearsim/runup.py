@@ -285,6 +285,8 @@ def plot_runup(history: np.ndarray, summary: dict, path: pathlib.Path,
             a.annotate(f"{k}×", (xs[-1], min(k * xs[-1], fmax)), textcoords="offset points",
                        xytext=(-14, -10), color="orange", fontsize=8)
         a.set_xlim(x[0], x[-1])
+    else:
+        a.set_xlabel("time [s] (the mean mesh frequency changes by less than 5 %)")
     a.set_ylim(0, fmax)
     a.set_ylabel("frequency [rad/s]")
     a.set_title("Run-up diagram: mesh-force spectrum; dashed: modes of MODEL.md §8, "
