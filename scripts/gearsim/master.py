@@ -100,7 +100,6 @@ class Master:
         self.steps = 0
         self.rejected = 0
         self.repeated = 0
-        self._states: dict[str, Any] | None = None
         try:
             self._load(record or {}, dict(parameters or {}))
         except BaseException:
