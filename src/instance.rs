@@ -742,6 +742,9 @@ impl Instance {
                     range: v.range.to_string(),
                 });
             }
+            self.slave
+                .check_set(vr, value.as_f64())
+                .map_err(FmuError::Argument)?;
         }
         for (&vr, &value) in vrs.iter().zip(values) {
             value.write(self.slave.as_mut(), vr);

@@ -45,6 +45,12 @@ pub trait Slave: Send {
     fn set_integer(&mut self, vr: u32, value: i32);
     /// Sets a Boolean variable.
     fn set_boolean(&mut self, vr: u32, value: bool);
+    /// Checks a value already known to be in range against the other settings, for the
+    /// sets the table alone cannot judge (e.g. a tunable switch that excludes another
+    /// setting); says why not. By default every in-range value is accepted.
+    fn check_set(&self, _vr: u32, _value: f64) -> Result<(), String> {
+        Ok(())
+    }
     /// Checks the parameters together and builds the initial state from the start values.
     fn initialize(&mut self) -> Result<(), SlaveError>;
     /// Checks, before any work, that a step of `h` seconds (positive and finite) is one

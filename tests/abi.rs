@@ -745,7 +745,7 @@ fn free_instance_in_every_state() {
 fn unknown_value_references_in_get_and_set() {
     for state in [State::InitializationMode, State::StepComplete] {
         let f = Fmu::in_state("vr", state);
-        for bad in [0u32, 34, 999, u32::MAX] {
+        for bad in [0u32, 39, 999, u32::MAX] {
             let text = format!("unknown value reference {bad}");
             assert_rejected(&f, ERROR, &[&text, "fmi2GetReal"], |f| {
                 f.get_real(&[V::Omega as u32, bad]).err().unwrap_or(OK)
@@ -2074,4 +2074,25 @@ fn one_binary_serves_both_models_and_keeps_their_states_apart() {
     let spur_bytes = spur.state_bytes();
     assert!(gear.deserialize(&spur_bytes).is_err());
     gear.assert_logged(&["saved by another model"]);
+}
+
+/// `lyapunov` is tunable, but switched on during a run it would take the state slots the
+/// energy integrals of `energy_balance` use: the set is refused with a message naming both,
+/// and nothing changes. Switched on without `energy_balance`, it is accepted.
+#[test]
+fn lyapunov_switched_on_mid_run_is_refused_with_energy_balance() {
+    let f = Fmu::new("lyap-energy");
+    f.to_init(None);
+    assert_eq!(f.set_boolean(&[V::EnergyBalance as u32], &[1]), OK);
+    assert_eq!(f.exit_init(), OK);
+    f.steps(3, 1e-4);
+    assert_rejected(&f, ERROR, &["energy_balance = true", "lyapunov = 2"], |f| {
+        f.set_int(V::Lyapunov, 2)
+    });
+    assert_eq!(f.set_int(V::Lyapunov, 0), OK, "off stays off");
+    let g = Fmu::in_state("lyap-plain", State::StepComplete);
+    assert_eq!(g.set_int(V::Lyapunov, 2), OK);
+    assert_eq!(g.integer(V::Lyapunov), 2);
+    g.steps(3, 1e-4);
+    assert!(g.real(V::LyapunovTime) > 0.0);
 }
