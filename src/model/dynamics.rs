@@ -370,9 +370,8 @@ impl ReducedGear {
     /// Keeps the mesh phase in [0, 2π): φ enters only through sin and cos.
     #[inline]
     pub fn wrap_phase(y: &mut [f64]) {
-        let tau = std::f64::consts::TAU;
-        if !(0.0..tau).contains(&y[PHI]) {
-            y[PHI] = y[PHI].rem_euclid(tau);
+        if !(0.0..std::f64::consts::TAU).contains(&y[PHI]) {
+            y[PHI] = super::trig::wrap_tau(y[PHI]);
         }
     }
 

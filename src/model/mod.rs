@@ -16,3 +16,4 @@ pub use dynamics::{dead_zone, dead_zone_slope, state, ReducedGear, Snapshot, NX,
 pub use parameters::{Derived, Excitation, GearParameters, Loads};
 pub use spur::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 pub use tangent::{PairSystem, TangentSystem, NA, NQ};
+pub use trig::wrap_tau;
