@@ -341,7 +341,37 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         if !(0.0..TAU).contains(&e.sample_phase) || !e.z.iter().all(|v| v.is_finite()) {
             return Err(SlaveError::Decode("engine state out of range".into()));
         }
+        // What a step can leave: finite sums over a non-negative time, a non-negative next
+        // step size, finite samples (a forged payload could hold anything).
+        let finite = [e.lyapunov_sum, e.lyapunov_time, e.integrator.h_next]
+            .iter()
+            .chain(e.samples.iter().flatten())
+            .all(|v| v.is_finite());
+        if !finite || e.lyapunov_time < 0.0 || e.integrator.h_next < 0.0 {
+            return Err(SlaveError::Decode(
+                "Lyapunov sums, step size or samples out of range".into(),
+            ));
+        }
         Ok(e)
+    }
+
+    /// Fails unless the reference state is one a step leaves: its angles normalised by
+    /// `model` (a decoded state with a mesh phase outside [0, 2π) was not saved by the FMU).
+    pub fn check_normalized<M: Dynamics<N, NA>>(&self, model: &M) -> Result<(), SlaveError> {
+        let y = self.state();
+        let mut wrapped = y;
+        model.normalize(&mut wrapped);
+        if wrapped
+            .iter()
+            .zip(&y)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+        {
+            Ok(())
+        } else {
+            Err(SlaveError::Decode(
+                "an angle of the state is outside its range [0, 2 pi)".into(),
+            ))
+        }
     }
 }
 
@@ -452,8 +482,9 @@ impl Numerics {
 
 impl<const N: usize, const NA: usize> Engine<N, NA> {
     /// One communication step of `span` (dimensionless) with `numerics` at mesh frequency
-    /// `mesh_rate`; on any failure (solver error, non-finite state or a state beyond `limit`)
-    /// the engine is left exactly as before.
+    /// `mesh_rate`; on any failure (solver error, non-finite state, a state beyond `limit`,
+    /// or a final reference state that `accept` refuses, e.g. because an output computed
+    /// from it overflows) the engine is left exactly as before.
     pub fn step<M: Dynamics<N, NA>>(
         &mut self,
         model: &M,
@@ -461,6 +492,7 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         numerics: &Numerics,
         mesh_rate: f64,
         limit: f64,
+        accept: impl FnOnce(&[f64; N]) -> Result<(), String>,
     ) -> Result<(), SlaveError> {
         let saved = self.clone();
         let settings = numerics.settings(mesh_rate);
@@ -474,7 +506,12 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
                 numerics.record,
             )
             .map_err(SlaveError::from)
-            .and_then(|()| self.check_finite(limit));
+            .and_then(|()| self.check_finite(limit))
+            .and_then(|()| {
+                accept(&self.state()).map_err(|what| SlaveError::Diverged {
+                    detail: format!("{what} is not a finite number"),
+                })
+            });
         if result.is_err() {
             *self = saved;
         }

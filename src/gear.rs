@@ -487,8 +487,11 @@ impl Slave for GearSlave {
     fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
         let span = h * self.model.derived.omega_n;
         let rate = self.mesh_rate();
+        let model = &self.model;
         self.engine
-            .step(&self.model, span, &self.numerics, rate, DIVERGENCE_LIMIT)
+            .step(model, span, &self.numerics, rate, DIVERGENCE_LIMIT, |y| {
+                snapshot_finite(model, y)
+            })
     }
 
     fn encode(&self, out: &mut Vec<u8>) {
@@ -552,6 +555,17 @@ impl Slave for GearSlave {
         r.finish()?;
         s.rebuild();
         crate::slave::check_ranges(&s, &GEAR_SCALARS)?;
+        // The start values of delta13 ... delta23_rate are not what get_real reads after
+        // initialisation (that is the state), so check_ranges does not see them.
+        if !s
+            .start_delta
+            .iter()
+            .chain(&s.start_rate)
+            .all(|x| x.is_finite())
+        {
+            return Err(SlaveError::Decode("start values not finite".into()));
+        }
+        s.engine.check_normalized(&s.model)?;
         *self = s;
         Ok(())
     }
@@ -559,6 +573,31 @@ impl Slave for GearSlave {
     fn fresh(&self) -> Box<dyn Slave> {
         Box::new(Self::new())
     }
+
+    fn boxed_clone(&self) -> Box<dyn Slave> {
+        Box::new(self.clone())
+    }
+}
+
+/// The outputs computed from the reference state `y` (forces, speeds, translations) are
+/// finite: the check a step's end state must pass (the state itself is checked by the
+/// engine; a force can still overflow when a stiffness ratio is extreme).
+fn snapshot_finite(model: &ReducedGear, y: &[f64; NY]) -> Result<(), String> {
+    let s = model.snapshot(y);
+    let named = [
+        ("F13", s.force[0]),
+        ("F23", s.force[1]),
+        ("w1", s.w[0]),
+        ("w2", s.w[1]),
+        ("w3", s.w[2]),
+    ];
+    if let Some((name, x)) = named.iter().find(|(_, x)| !x.is_finite()) {
+        return Err(format!("{name} = {x}"));
+    }
+    if let Some(k) = s.translations.iter().position(|x| !x.is_finite()) {
+        return Err(format!("bearing translation {k} = {}", s.translations[k]));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -658,6 +697,31 @@ mod tests {
         rec.do_step(period).expect("step");
         assert_eq!(rec.get_integer(GearVar::PoincareCount as u32), 1);
         assert_ne!(sample(&rec, 0)[0], rec.get_real(GearVar::Delta13 as u32));
+    }
+
+    #[test]
+    fn a_step_whose_outputs_overflow_fails_and_keeps_the_state() {
+        let mut s = slave(false);
+        let period = s.get_real(GearVar::MeshPeriod as u32);
+        s.do_step(period).expect("an ordinary step");
+        // A characteristic length and a stiffness ratio so large (each in range, and
+        // accepted: at rest the forces are 0) that the force F23 computed from the finite
+        // dimensionless state after one more period overflows.
+        s.params.bc = 1e299;
+        s.params.km[1] = 1e11;
+        s.rebuild();
+        let before = s.engine.clone();
+        let err = s.do_step(period).expect_err("outputs overflow");
+        assert!(err.to_string().contains("is not a finite number"), "{err}");
+        assert_eq!(s.engine, before);
+    }
+
+    #[test]
+    fn the_wrapped_phase_is_never_two_pi() {
+        let mut y = [0.0; NY];
+        y[crate::model::state::PHI] = -1e-17;
+        ReducedGear::wrap_phase(&mut y);
+        assert_eq!(y[crate::model::state::PHI], 0.0);
     }
 
     #[test]

@@ -291,6 +291,15 @@ pub enum FmuError {
         /// Reason.
         why: &'static str,
     },
+    /// Values each in range that together would make a variable NaN or ±∞ (derived
+    /// quantities overflow or underflow).
+    #[error("{function}: refused: with these values {detail} would not be a finite number; nothing was changed")]
+    NotFinite {
+        /// Function name.
+        function: &'static str,
+        /// The first variable that would not be finite, with its value.
+        detail: String,
+    },
     /// A bad argument of a call.
     #[error("{0}")]
     Argument(String),
@@ -561,9 +570,17 @@ impl Instance {
     /// `fmi2ExitInitializationMode`: builds the initial state from the start values.
     pub fn exit_initialization_mode(&mut self) -> FmuResult<()> {
         self.check(Function::ExitInitializationMode)?;
-        self.slave
+        let mut trial = self.slave.boxed_clone();
+        trial
             .initialize()
             .map_err(|e| FmuError::Argument(format!("fmi2ExitInitializationMode: {e}")))?;
+        trial
+            .check_outputs()
+            .map_err(|detail| FmuError::NotFinite {
+                function: Function::ExitInitializationMode.name(),
+                detail,
+            })?;
+        self.slave = trial;
         self.time = self.start_time;
         self.last_successful_time = self.start_time;
         self.state = State::StepComplete;
@@ -743,9 +760,22 @@ impl Instance {
                 });
             }
         }
-        for (&vr, &value) in vrs.iter().zip(values) {
-            value.write(self.slave.as_mut(), vr);
+        if vrs.is_empty() {
+            return Ok(());
         }
+        // Every value is in range; applied together they must still leave every variable
+        // finite (checked on a copy, so a refused call changes nothing).
+        let mut trial = self.slave.boxed_clone();
+        for (&vr, &value) in vrs.iter().zip(values) {
+            value.write(trial.as_mut(), vr);
+        }
+        trial
+            .check_outputs()
+            .map_err(|detail| FmuError::NotFinite {
+                function: function.name(),
+                detail,
+            })?;
+        self.slave = trial;
         Ok(())
     }
 
@@ -926,6 +956,9 @@ impl Instance {
         slave
             .decode(rest)
             .map_err(|e| FmuError::BadState(e.to_string()))?;
+        slave
+            .check_outputs()
+            .map_err(|what| FmuError::BadState(format!("{what} is not a finite number")))?;
         let stop_time = if stop.is_nan() { None } else { Some(stop) };
         Ok(Decoded {
             state,

@@ -58,6 +58,24 @@ pub trait Slave: Send {
     fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError>;
     /// A fresh slave with start values.
     fn fresh(&self) -> Box<dyn Slave>;
+    /// A copy of this slave (for changes that are checked before they are kept).
+    fn boxed_clone(&self) -> Box<dyn Slave>;
+
+    /// Fails, naming the first one, unless every Real variable is a finite number. Values
+    /// in range can still overflow or underflow what is derived from them (a module of
+    /// 1e300 m, a mesh frequency of 1e-320): the instance runs this on every change it is
+    /// asked for and refuses a change that fails it, so no variable is ever NaN or ±∞.
+    fn check_outputs(&self) -> Result<(), String> {
+        for v in self.info().variables {
+            if v.ty == crate::variables::VarType::Real {
+                let x = self.get_real(v.vr);
+                if !x.is_finite() {
+                    return Err(format!("{} = {x}", v.name));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Checks that every settable Real and Integer variable of `vars` holds a value in its

@@ -94,7 +94,7 @@ impl Dynamics<SPUR_N, SPUR_NA> for SpurGearPair {
 
     fn normalize(&self, y: &mut [f64]) {
         if !(0.0..TAU).contains(&y[2]) {
-            y[2] = y[2].rem_euclid(TAU);
+            y[2] = crate::model::wrap_tau(y[2]);
         }
     }
 
@@ -259,8 +259,15 @@ impl Slave for SpurSlave {
 
     fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
         let rate = self.model.omega;
-        self.engine
-            .step(&self.model, h, &self.numerics, rate, DIVERGENCE_LIMIT)
+        // The outputs are the states themselves, which the engine keeps finite.
+        self.engine.step(
+            &self.model,
+            h,
+            &self.numerics,
+            rate,
+            DIVERGENCE_LIMIT,
+            |_| Ok(()),
+        )
     }
 
     fn encode(&self, out: &mut Vec<u8>) {
@@ -291,12 +298,20 @@ impl Slave for SpurSlave {
         s.initialized = r.bool()?;
         r.finish()?;
         crate::slave::check_ranges(&s, &SPUR_SCALARS)?;
+        if !s.start.iter().all(|x| x.is_finite()) {
+            return Err(SlaveError::Decode("start values not finite".into()));
+        }
+        s.engine.check_normalized(&s.model)?;
         *self = s;
         Ok(())
     }
 
     fn fresh(&self) -> Box<dyn Slave> {
         Box::new(Self::new())
+    }
+
+    fn boxed_clone(&self) -> Box<dyn Slave> {
+        Box::new(self.clone())
     }
 }
 

@@ -1133,22 +1133,24 @@ fn a_step_whose_span_overflows_is_refused_not_failed() {
 }
 
 #[test]
-fn an_inconsistent_parameter_set_is_rejected_at_exit_initialization() {
-    // Each value is in range, but omega_n = sqrt(km1 (1/M1 + 1/M3)) underflows to 0.
+fn an_inconsistent_parameter_set_is_rejected_when_set() {
+    // Each value is in range, but with km1 = 5e-324 the stiffness ratio km2/km1 overflows
+    // (F23 = NaN), omega_n = sqrt(km1 (1/M1 + 1/M3)) underflows to 0 and the mesh period
+    // 2 pi/(omega omega_n) overflows: refused when set (issue 5: no variable may become NaN
+    // or infinite), before initialization could fail on it.
     let f = Fmu::in_state("incons", State::InitializationMode);
-    assert_eq!(f.set(V::Km1, 5e-324), OK);
     assert_rejected(
         &f,
         ERROR,
         &[
-            "fmi2ExitInitializationMode",
-            "omega_n = 0 is not a positive number",
+            "fmi2SetReal: refused: with these values",
+            "would not be a finite number; nothing was changed",
         ],
-        |f| f.exit_init(),
+        |f| f.set(V::Km1, 5e-324),
     );
-    assert_eq!(f.state(), State::InitializationMode);
-    // Corrected, initialization proceeds.
-    assert_eq!(f.set(V::Km1, 1.21e9), OK);
+    assert_eq!(f.real(V::Km1), 1.21e9);
+    // Two values that are only fine together are fine in one call.
+    assert_eq!(f.set_real(&[V::Km1 as u32, V::Km2 as u32], &[2e9, 2e9]), OK);
     assert_eq!(f.exit_init(), OK);
     f.steps(2, PERIOD);
 }
