@@ -13,6 +13,7 @@ use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::ptr::{null, null_mut};
 use std::sync::{Arc, Mutex, MutexGuard};
 
+#[allow(unused_imports)]
 pub use fmi2Status::{fmi2Discard as DISCARD, fmi2Error as ERROR, fmi2OK as OK};
 
 /// One mesh period at the default parameters `[s]` (the DefaultExperiment step).
@@ -60,6 +61,11 @@ impl Collector {
     /// Everything collected so far.
     pub fn entries(&self) -> Vec<LogEntry> {
         self.lock().clone()
+    }
+
+    /// Removes and returns everything collected so far.
+    pub fn take(&self) -> Vec<LogEntry> {
+        std::mem::take(&mut *self.lock())
     }
 
     fn lock(&self) -> MutexGuard<'_, Vec<LogEntry>> {

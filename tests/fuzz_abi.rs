@@ -1,0 +1,337 @@
+//! The call-sequence fuzzer of the C ABI (issue 5, point 1), in process: see
+//! `fuzz_support` for what is called and what is checked after every call.
+//!
+//! - `short_run_*`: the short deterministic run of `cargo test` (fixed seeds, a fixed number
+//!   of calls each, so the same calls on every machine); it also checks that the run is not
+//!   vacuous (every function called, every state reached, steps that succeed and fail,
+//!   forged states accepted);
+//! - `fuzz_long` (ignored): the long run of `scripts/fuzz`, for `FUZZ_SECONDS` seconds from
+//!   seed `FUZZ_SEED` on, against the linked rlib or the library at `FUZZ_LIB`;
+//! - regression tests of what the fuzzer found.
+#![cfg(any(
+    target_arch = "x86_64",
+    all(target_arch = "aarch64", not(target_vendor = "apple"))
+))]
+
+mod abi_support;
+mod fuzz_support;
+
+use fuzz_support::*;
+use std::time::{Duration, Instant};
+
+/// Calls per seed of the short run (`FUZZ_CALLS` overrides).
+fn short_calls() -> u64 {
+    std::env::var("FUZZ_CALLS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50_000)
+}
+
+fn short_run(seeds: std::ops::Range<u64>, config: Config) -> Stats {
+    let api = api_from_env();
+    let mut total = Stats::default();
+    for seed in seeds {
+        total.add(&run_seed(&api, seed, short_calls(), config.clone()));
+    }
+    total
+}
+
+/// The run reached everything the reference models.
+fn assert_not_vacuous(s: &Stats) {
+    for f in F::ALL {
+        assert!(
+            s.per_function[f.index_pub()] > 0,
+            "{} never called\n{}",
+            f.name(),
+            s.report()
+        );
+    }
+    for (f, ok) in [
+        (F::DoStep, true),
+        (F::SetReal, true),
+        (F::SetInteger, true),
+        (F::SetBoolean, true),
+        (F::ExitInitializationMode, true),
+        (F::SetFMUstate, true),
+        (F::DeSerializeFMUstate, true),
+        (F::GetRealStatus, true),
+    ] {
+        assert_eq!(
+            s.ok_per_function[f.index_pub()] > 0,
+            ok,
+            "{}\n{}",
+            f.name(),
+            s.report()
+        );
+    }
+    for code in [0, 1, 2, 5, 6] {
+        assert!(
+            s.states_seen[code] > 0,
+            "state {code} never reached\n{}",
+            s.report()
+        );
+    }
+    assert!(
+        s.steps_ok > 0 && s.steps_refused > 0 && s.steps_failed > 0,
+        "{}",
+        s.report()
+    );
+    assert!(s.forged_tried > 0, "{}", s.report());
+}
+
+#[test]
+fn short_run_every_function_seeds_1_2() {
+    let s = short_run(1..3, Config::all());
+    println!("{}", s.report());
+    assert_not_vacuous(&s);
+}
+
+#[test]
+fn short_run_every_function_seeds_3_4() {
+    let s = short_run(3..5, Config::all());
+    println!("{}", s.report());
+    assert_not_vacuous(&s);
+}
+
+#[test]
+fn short_run_setters() {
+    let s = short_run(101..103, Config::setters());
+    println!("{}", s.report());
+    assert!(s.ok_per_function[F::SetReal.index_pub()] > 0);
+}
+
+/// The long run of `scripts/fuzz`: seeds from `FUZZ_SEED` (default 1000) for
+/// `FUZZ_SECONDS` (default 60) seconds, `FUZZ_CALLS` calls per seed; prints the totals.
+#[test]
+#[ignore = "long; run by scripts/fuzz"]
+fn fuzz_long() {
+    let seconds: f64 = std::env::var("FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60.0);
+    let first: u64 = std::env::var("FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1000);
+    let calls = short_calls();
+    let api = api_from_env();
+    let t0 = Instant::now();
+    let mut total = Stats::default();
+    let mut seed = first;
+    while t0.elapsed() < Duration::from_secs_f64(seconds) {
+        let config = if seed % 4 == 3 {
+            Config::setters()
+        } else {
+            Config::all()
+        };
+        total.add(&run_seed(&api, seed, calls, config));
+        seed += 1;
+    }
+    println!(
+        "fuzz_long: library {}, seeds {first}..{seed} ({} seeds), {:.0} s\n{}",
+        api.label,
+        seed - first,
+        t0.elapsed().as_secs_f64(),
+        total.report()
+    );
+}
+
+/// Exploration: runs seeds `FUZZ_SEED..FUZZ_SEED+FUZZ_SEEDS`, each until its first
+/// violation, and prints the distinct violations (their first lines) with a seed each.
+#[test]
+#[ignore = "exploration; run by scripts/fuzz --survey"]
+fn fuzz_survey() {
+    let first: u64 = std::env::var("FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let n: u64 = std::env::var("FUZZ_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50);
+    let api = api_from_env();
+    let mut found: std::collections::BTreeMap<String, (u64, String)> = Default::default();
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let mut total = Stats::default();
+    for seed in first..first + n {
+        let config = if seed % 4 == 3 {
+            Config::setters()
+        } else {
+            Config::all()
+        };
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run_seed(&api, seed, short_calls(), config)
+        }));
+        match r {
+            Ok(s) => total.add(&s),
+            Err(p) => {
+                let msg = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_default();
+                let head: String = msg.lines().nth(1).unwrap_or("").trim().to_string();
+                let key: String = head
+                    .chars()
+                    .filter(|c| !c.is_ascii_digit())
+                    .take(70)
+                    .collect();
+                found.entry(key).or_insert((seed, msg));
+            }
+        }
+    }
+    std::panic::set_hook(hook);
+    println!("{}", total.report());
+    for (k, (seed, msg)) in &found {
+        println!("=== {k}\n--- first at seed {seed}:\n{msg}\n");
+    }
+    println!("{} distinct violations in {n} seeds", found.len());
+}
+
+// ---------------------------------------------------------------------------------------
+// Regressions: what the fuzzer found (issue 5), each through the ABI
+// ---------------------------------------------------------------------------------------
+
+use abi_support::{reseal, Fmu, InstantiateArgs, ERROR, OK, PERIOD};
+use combining_gear::gear::GearVar as V;
+use combining_gear::instance::State;
+use std::ffi::CString;
+
+/// The position of the first occurrence of `x`'s bytes in `b` (to find a field of a
+/// serialized state by a distinctive value).
+fn find_f64(b: &[u8], x: f64) -> usize {
+    let pat = x.to_le_bytes();
+    b.windows(8)
+        .position(|w| w == pat)
+        .unwrap_or_else(|| panic!("{x} not in the state"))
+}
+
+/// `bytes` must be refused by fmi2DeSerializeFMUstate with a message containing `part`,
+/// leaving the instance as it was.
+#[track_caller]
+fn assert_state_refused(f: &Fmu, bytes: &[u8], part: &str) {
+    let before = f.snapshot();
+    f.take_log();
+    assert_eq!(
+        f.deserialize(bytes).err(),
+        Some(ERROR),
+        "accepted; wanted {part:?}"
+    );
+    assert!(f.logged(&[part]), "{part:?} not in {:#?}", f.log());
+    assert_eq!(f.snapshot(), before);
+}
+
+#[test]
+fn regression_a_forged_nan_start_value_is_refused() {
+    // Found: a forged state whose start value delta23_rate was NaN deserialized (the range
+    // check reads the state, not the start value); after fmi2ExitInitializationMode the
+    // state was NaN and the FMU's own saved state no longer deserialized.
+    let f = Fmu::in_state("start", State::InitializationMode);
+    assert_eq!(f.set(V::Delta23Rate, 0.123_456_789), OK);
+    let mut b = f.state_bytes();
+    // The start values precede the engine state (which holds the same number before
+    // initialization), so the first occurrence is the start value.
+    let at = find_f64(&b, 0.123_456_789);
+    b[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    reseal(&mut b);
+    assert_state_refused(&f, &b, "start values not finite");
+}
+
+#[test]
+fn regression_forged_non_finite_lyapunov_sums_are_refused() {
+    // Found: forged states with lyapunov_time = NaN deserialized, and the output was NaN.
+    let f = Fmu::new("lyap");
+    f.to_init(None);
+    assert_eq!(f.set_int(V::Lyapunov, 2), OK);
+    assert_eq!(f.exit_init(), OK);
+    f.steps(3, PERIOD);
+    let good = f.state_bytes();
+    for v in [V::LyapunovSum, V::LyapunovTime] {
+        let at = find_f64(&good, f.real(v));
+        for bad in [f64::NAN, f64::INFINITY, -1.0] {
+            if v == V::LyapunovSum && bad == -1.0 {
+                continue; // a negative sum is a stable orbit, not a forgery
+            }
+            let mut b = good.clone();
+            b[at..at + 8].copy_from_slice(&bad.to_le_bytes());
+            reseal(&mut b);
+            assert_state_refused(&f, &b, "Lyapunov sums, step size or samples out of range");
+        }
+    }
+}
+
+#[test]
+fn regression_a_forged_phase_outside_its_range_is_refused() {
+    // Found: forged states with the mesh phase at 5.3e41 or -3.1e231 deserialized; the
+    // output `phase` is documented in [0, 2 pi).
+    let f = Fmu::in_state("phase", State::StepComplete);
+    f.steps(1, 0.3 * PERIOD);
+    let phase = f.real(V::Phase);
+    assert!(phase > 0.0);
+    let good = f.state_bytes();
+    let at = find_f64(&good, phase);
+    for bad in [std::f64::consts::TAU, 7.0, -0.5, 5.3e41] {
+        let mut b = good.clone();
+        b[at..at + 8].copy_from_slice(&bad.to_le_bytes());
+        reseal(&mut b);
+        assert_state_refused(&f, &b, "outside its range [0, 2 pi)");
+    }
+}
+
+/// A set that must be refused because, in range, it would make a variable non-finite.
+#[track_caller]
+fn assert_set_not_finite(f: &Fmu, vr: u32, x: f64) {
+    // The serialized state holds the complete instance (every parameter and state).
+    let before = f.state_bytes();
+    f.take_log();
+    assert_eq!(f.set_real(&[vr], &[x]), ERROR, "vr {vr} = {x} accepted");
+    assert!(
+        f.logged(&["would not be a finite number", "nothing was changed"]),
+        "{:#?}",
+        f.log()
+    );
+    assert_eq!(f.state_bytes(), before);
+}
+
+#[test]
+fn regression_values_in_range_that_make_a_variable_non_finite_are_refused() {
+    // Found: values inside the documented ranges made outputs NaN or infinite.
+    // Start value -1e300 (range: any finite number): F13 = -inf.
+    let f = Fmu::new("start");
+    assert_set_not_finite(&f, V::Delta13 as u32, -1e300);
+    // A module of 5e-324 m: radii underflow, F13 = NaN.
+    let f = Fmu::in_state("mn", State::InitializationMode);
+    assert_set_not_finite(&f, V::Mn as u32, 5e-324);
+    // En = 1.8e308 between steps: w1 = inf.
+    let f = Fmu::in_state("en", State::StepComplete);
+    assert_set_not_finite(&f, V::En as u32, f64::MAX);
+    // The run goes on with ordinary values.
+    assert_eq!(f.set(V::En, 0.5), OK);
+    f.steps(2, PERIOD);
+
+    // SpurGearPair: omega = 2.2e-308 makes mesh_period = 2 pi/omega infinite.
+    let mut args = InstantiateArgs::new("spur", false);
+    args.guid = Some(CString::new(combining_gear::spur::SPUR_INFO.guid()).expect("GUID"));
+    let s = Fmu::with_args(&args);
+    s.to_init(None);
+    let omega = combining_gear::spur::SpurVar::Omega as u32;
+    assert_set_not_finite(&s, omega, 2.2e-308);
+    assert_eq!(s.set_real(&[omega], &[1e-3]), OK);
+}
+
+#[test]
+fn regression_the_fuzzer_finds_nothing_in_the_cases_that_found_the_bugs() {
+    // The seeds whose first violation was one of the bugs above (seed 3: F13 = -inf,
+    // 5: mesh_period = inf, 17: lyapunov_time = NaN, 22 and 32: phase, 27: w1 = inf,
+    // 40: NaN start value), 3000 calls each as when they were found.
+    let api = Api::linked();
+    for seed in [3, 5, 9, 15, 17, 22, 27, 32, 40] {
+        let config = if seed % 4 == 3 {
+            Config::setters()
+        } else {
+            Config::all()
+        };
+        run_seed(&api, seed, 3000, config);
+    }
+}
