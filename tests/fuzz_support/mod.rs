@@ -540,7 +540,7 @@ fn watchdog() -> &'static Watchdog {
 // ---------------------------------------------------------------------------------------
 
 /// What the fuzzer knows of one model.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Model {
     /// The model description.
     pub info: &'static ModelInfo,
@@ -1031,12 +1031,25 @@ impl<'a> Fuzzer<'a> {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .push(Arc::clone(&beat));
+        // The models with the state of a fresh instance of each, once per library and
+        // process (computing a GUID hashes the whole variable table: ~0.5 ms each, which
+        // made short libFuzzer inputs slow).
+        static MODELS: OnceLock<Mutex<Vec<(String, [Model; 2])>>> = OnceLock::new();
+        let cache = MODELS.get_or_init(|| Mutex::new(Vec::new()));
+        let cached = cache
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .find(|(l, _)| *l == api.label)
+            .map(|(_, m)| m.clone());
+        let models = cached.unwrap_or_else(|| [Model::new(&GEAR_INFO), Model::new(&SPUR_INFO)]);
+        let need_fresh = models[0].fresh.is_empty();
         let mut f = Self {
             api,
             src,
             config,
             label: label.to_owned(),
-            models: [Model::new(&GEAR_INFO), Model::new(&SPUR_INFO)],
+            models,
             insts: Vec::new(),
             handles: Vec::new(),
             next_name: 0,
@@ -1045,11 +1058,17 @@ impl<'a> Fuzzer<'a> {
             beat,
             cur: None,
         };
-        for m in 0..2 {
-            let i = f.new_valid_instance(m, "fresh");
-            let s = f.snapshot(i);
-            f.models[m].fresh = s.bytes;
-            f.drop_instance(i);
+        if need_fresh {
+            for m in 0..2 {
+                let i = f.new_valid_instance(m, "fresh");
+                let s = f.snapshot(i);
+                f.models[m].fresh = s.bytes;
+                f.drop_instance(i);
+            }
+            cache
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((api.label.clone(), f.models.clone()));
         }
         f
     }
