@@ -1,13 +1,16 @@
 /* Memory driver of the CombiningGear FMU binary, for valgrind (scripts/memcheck).
  *
- * Loads the packaged shared library with dlopen and runs CYCLES full life cycles:
+ * Loads the packaged shared library with dlopen and runs CYCLES full life cycles of each
+ * model given (CombiningGear, and SpurGearPair served by the same binary):
  * instantiate -> setup -> initialize -> doStep x 10 -> getReal -> getFMUstate -> serialize ->
  * deserialize into a second handle -> setFMUstate -> doStep -> free both states -> reset ->
- * re-initialize -> terminate -> freeInstance, plus a refused call (an out-of-range set) per
- * cycle so the error-logging path runs too. Exit status: 0 when every call returned what it
- * should, 1 otherwise.
+ * re-initialize -> terminate -> freeInstance. Each cycle also takes the refusal paths: an
+ * out-of-range set, a set in range refused because it would make a variable non-finite
+ * (checked on a copy of the model), a corrupted serialized state, and an accepted set, so
+ * the error-logging and copy-and-check paths run too. Exit status: 0 when every call
+ * returned what it should, 1 otherwise.
  *
- * usage: driver LIBRARY GUID CYCLES
+ * usage: driver LIBRARY CYCLES GUID [GUID2]   (GUID of CombiningGear, GUID2 of SpurGearPair)
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -56,11 +59,24 @@ static void logger(void *env, const char *name, fmi2Status status, const char *c
 #define LOAD(type, name) type name = (type)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
 #define EXPECT(call, want) do { fmi2Status s_ = (call); if (s_ != (want)) { fprintf(stderr, "%s returned %d, expected %d (cycle %d)\n", #call, s_, want, c); return 1; } } while (0)
 
+/* Value references of one model: the mesh period, an output, a parameter with its ordinary
+ * value, an out-of-range value for it, and a value in range that makes a variable
+ * non-finite. */
+typedef struct {
+    fmi2ValueReference mesh_period, output, param;
+    double ordinary, out_of_range;
+    fmi2ValueReference overflow_vr;
+    double overflow;
+} model_t;
+
+static const model_t GEAR = {81, 50, 6, 2.6, -1.0, 50, -1e300};   /* m1; delta13 start */
+static const model_t SPUR = {30, 20, 1, 0.05, -1.0, 5, 2.2e-308}; /* zeta; omega */
+
 int main(int argc, char **argv) {
-    if (argc != 4) { fprintf(stderr, "usage: %s LIBRARY GUID CYCLES\n", argv[0]); return 2; }
+    if (argc < 4 || argc > 5) { fprintf(stderr, "usage: %s LIBRARY CYCLES GUID [GUID2]\n", argv[0]); return 2; }
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
-    int cycles = atoi(argv[3]);
+    int cycles = atoi(argv[2]);
     LOAD(instantiate_t, fmi2Instantiate)
     LOAD(component_fn, fmi2FreeInstance)
     LOAD(setup_t, fmi2SetupExperiment)
@@ -79,19 +95,22 @@ int main(int argc, char **argv) {
     LOAD(deserialize_t, fmi2DeSerializeFMUstate)
 
     fmi2CallbackFunctions cb = {logger, NULL, NULL, NULL, NULL};
-    const fmi2ValueReference mesh_period = 81, delta13 = 50, m1 = 6;
+    int models = argc - 3;
     for (int c = 0; c < cycles; c++) {
-        fmi2Component fmu = fmi2Instantiate("memcheck", 1, argv[2], NULL, &cb, 0, 0);
+      for (int m = 0; m < models; m++) {
+        const model_t *md = m == 0 ? &GEAR : &SPUR;
+        fmi2Component fmu = fmi2Instantiate("memcheck", 1, argv[3 + m], NULL, &cb, 0, 0);
         if (!fmu) { fprintf(stderr, "fmi2Instantiate returned NULL (cycle %d)\n", c); return 1; }
         EXPECT(fmi2SetupExperiment(fmu, 0, 0.0, 0.0, 0, 0.0), 0);
         EXPECT(fmi2EnterInitializationMode(fmu), 0);
-        double bad = -1.0;
-        EXPECT(fmi2SetReal(fmu, &m1, 1, &bad), 3);
+        EXPECT(fmi2SetReal(fmu, &md->param, 1, &md->out_of_range), 3);
+        EXPECT(fmi2SetReal(fmu, &md->overflow_vr, 1, &md->overflow), 3);
+        EXPECT(fmi2SetReal(fmu, &md->param, 1, &md->ordinary), 0);
         EXPECT(fmi2ExitInitializationMode(fmu), 0);
         double h, t = 0.0, d;
-        EXPECT(fmi2GetReal(fmu, &mesh_period, 1, &h), 0);
+        EXPECT(fmi2GetReal(fmu, &md->mesh_period, 1, &h), 0);
         for (int k = 0; k < 10; k++, t += h) EXPECT(fmi2DoStep(fmu, t, h, 1), 0);
-        EXPECT(fmi2GetReal(fmu, &delta13, 1, &d), 0);
+        EXPECT(fmi2GetReal(fmu, &md->output, 1, &d), 0);
         fmi2FMUstate saved = NULL, copy = NULL;
         EXPECT(fmi2GetFMUstate(fmu, &saved), 0);
         size_t size = 0;
@@ -99,6 +118,8 @@ int main(int argc, char **argv) {
         char *bytes = malloc(size);
         EXPECT(fmi2SerializeFMUstate(fmu, saved, bytes, size), 0);
         EXPECT(fmi2DeSerializeFMUstate(fmu, bytes, size, &copy), 0);
+        bytes[size / 2] ^= 1; /* corrupted: the checksum no longer matches */
+        EXPECT(fmi2DeSerializeFMUstate(fmu, bytes, size, &copy), 3);
         free(bytes);
         EXPECT(fmi2DoStep(fmu, t, h, 1), 0);
         EXPECT(fmi2SetFMUstate(fmu, copy), 0);
@@ -112,8 +133,9 @@ int main(int argc, char **argv) {
         EXPECT(fmi2DoStep(fmu, 0.0, h, 1), 0);
         EXPECT(fmi2Terminate(fmu), 0);
         fmi2FreeInstance(fmu);
+      }
     }
-    printf("memcheck driver: %d cycles, %lu log messages\n", cycles, messages);
+    printf("memcheck driver: %d cycles of %d model(s), %lu log messages\n", cycles, models, messages);
     dlclose(lib);
     return 0;
 }
