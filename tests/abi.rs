@@ -28,6 +28,7 @@ use combining_gear::instance::{Function, State};
 use combining_gear::variables::VarType;
 use std::ffi::{c_void, CStr, CString};
 use std::ptr::{null, null_mut};
+use std::sync::{Barrier, Mutex};
 use GearVar as V;
 
 // ---------------------------------------------------------------------------------------
@@ -1738,68 +1739,175 @@ fn a_state_handle_can_be_used_by_another_instance() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Threads
+// Threads (issue 5.3)
 // ---------------------------------------------------------------------------------------
 
-/// One run: `omega`, a few parameters, 150 mesh periods; outputs after every step.
-fn run(f: &Fmu, omega: f64) -> Vec<Vec<u64>> {
-    f.to_init(None);
-    set_study_parameters(f, omega);
-    assert_eq!(f.set_int(V::Lyapunov, 2), OK);
-    assert_eq!(f.exit_init(), OK);
-    trace(f, 150, PERIOD)
+/// One run of the concurrency test: instance `k` of `jobs`, CombiningGear for even `k`,
+/// SpurGearPair for odd, each with its own parameters and the Lyapunov estimate on.
+#[derive(Debug, Clone, Copy)]
+struct Job {
+    k: usize,
+    spur: bool,
+}
+
+impl Job {
+    fn info(self) -> &'static combining_gear::variables::ModelInfo {
+        if self.spur {
+            &combining_gear::spur::SPUR_INFO
+        } else {
+            &GEAR_INFO
+        }
+    }
+
+    fn instance(self) -> Fmu {
+        if self.spur {
+            Fmu::spur("par")
+        } else {
+            Fmu::new("par")
+        }
+    }
+
+    /// Setup, parameters, initialization: StepComplete at t = 0.
+    fn initialize(self, f: &Fmu) {
+        use combining_gear::spur::SpurVar;
+        f.to_init(None);
+        let x = self.k as f64 / 64.0;
+        if self.spur {
+            let set = |v: SpurVar, x: f64| assert_eq!(f.set_real(&[v as u32], &[x]), OK);
+            set(SpurVar::Omega, 0.5 + x);
+            set(SpurVar::Fm, 0.1 + 0.2 * x);
+            set(SpurVar::X, 1.1);
+            assert_eq!(f.set_integer(&[SpurVar::Lyapunov as u32], &[2]), OK);
+            assert_eq!(
+                f.set_boolean(&[SpurVar::RecordPoincare as u32], &[fmi2True]),
+                OK
+            );
+        } else {
+            set_study_parameters(f, 0.9 + 0.3 * x);
+            assert_eq!(f.set_int(V::Lyapunov, 2), OK);
+        }
+        assert_eq!(f.exit_init(), OK, "{:#?}", f.log());
+    }
+
+    /// The communication step `[s]`: a mesh period of CombiningGear at the defaults, two
+    /// mesh periods of SpurGearPair at omega = 0.8 (each with its own recorder or not).
+    fn h(self) -> f64 {
+        if self.spur {
+            2.0 * std::f64::consts::TAU / 0.8
+        } else {
+            PERIOD
+        }
+    }
+
+    /// Step `n` of the run: the step, the values after it; at half time also a round trip
+    /// of the complete state through its serialization (get, serialize, deserialize, set),
+    /// which must not change the run.
+    fn step(self, f: &Fmu, n: usize, steps: usize) -> Vec<u64> {
+        if n == steps / 2 {
+            let bytes = f.state_bytes();
+            f.restore_bytes(&bytes);
+        }
+        assert_eq!(f.step(self.h()), OK, "{:#?}", f.log());
+        f.values_of(self.info())
+    }
+}
+
+/// An instance of the `threads` test with its thread-safe slot.
+struct Slot {
+    job: Job,
+    fmu: Mutex<Fmu>,
+    trace: Mutex<Vec<Vec<u64>>>,
+}
+
+/// `count` instances stepped `steps` times by `threads` threads as a container FMU's
+/// parallel step does: every communication step, all instances are stepped in parallel
+/// and the threads meet at a barrier before the next one; instance i is stepped by thread
+/// (i + step) mod threads, so each instance moves between threads from step to step.
+/// Returns each instance's values after every step.
+fn parallel_runs(jobs: &[Job], threads: usize, steps: usize) -> Vec<Vec<Vec<u64>>> {
+    let slots: Vec<Slot> = jobs
+        .iter()
+        .map(|&job| {
+            let f = job.instance();
+            job.initialize(&f);
+            Slot {
+                job,
+                fmu: Mutex::new(f),
+                trace: Mutex::new(Vec::with_capacity(steps)),
+            }
+        })
+        .collect();
+    let barrier = Barrier::new(threads);
+    std::thread::scope(|scope| {
+        for t in 0..threads {
+            let (slots, barrier) = (&slots, &barrier);
+            scope.spawn(move || {
+                for n in 0..steps {
+                    for (i, slot) in slots.iter().enumerate() {
+                        if (i + n) % threads == t {
+                            let f = slot.fmu.lock().expect("instance lock");
+                            let values = slot.job.step(&f, n, steps);
+                            slot.trace.lock().expect("trace lock").push(values);
+                        }
+                    }
+                    barrier.wait();
+                }
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .map(|s| s.trace.into_inner().expect("trace"))
+        .collect()
+}
+
+/// The concurrency sizes (`CONCURRENCY_INSTANCES`, `_THREADS`, `_STEPS` override the
+/// defaults of the cargo test; `scripts/concurrency` runs larger ones).
+fn concurrency_size(name: &str, default: usize) -> usize {
+    std::env::var(format!("CONCURRENCY_{name}"))
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
 }
 
 #[test]
 fn instances_in_parallel_threads_give_the_sequential_numbers() {
-    let omegas: Vec<f64> = (0..8).map(|k| 0.9 + 0.3 * k as f64 / 7.0).collect();
-    let sequential: Vec<Vec<Vec<u64>>> = omegas.iter().map(|&w| run(&Fmu::new("seq"), w)).collect();
-
-    // 4 threads × 2 instances, the two of a thread stepped alternately; the instances are
-    // created on the main thread and moved (as `Fmu`, which holds a `Send` handle).
-    let mut work: Vec<(usize, Fmu)> = (0..omegas.len()).map(|k| (k, Fmu::new("par"))).collect();
-    let mut groups: Vec<Vec<(usize, Fmu)>> = Vec::new();
-    while !work.is_empty() {
-        groups.push(work.drain(..2).collect());
-    }
-    let omegas_ref = &omegas;
-    let parallel: Vec<(usize, Vec<Vec<u64>>)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = groups
-            .into_iter()
-            .map(|group| {
-                scope.spawn(move || {
-                    for (k, f) in &group {
-                        f.to_init(None);
-                        set_study_parameters(f, omegas_ref[*k]);
-                        assert_eq!(f.set_int(V::Lyapunov, 2), OK);
-                        assert_eq!(f.exit_init(), OK);
-                    }
-                    let mut traces = vec![Vec::new(); group.len()];
-                    for _ in 0..150 {
-                        for (j, (_, f)) in group.iter().enumerate() {
-                            assert_eq!(f.step(PERIOD), OK);
-                            traces[j].push(f.outputs());
-                        }
-                    }
-                    group
-                        .iter()
-                        .map(|(k, _)| *k)
-                        .zip(traces)
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("worker thread"))
-            .collect()
-    });
-    assert_eq!(parallel.len(), omegas.len());
-    for (k, t) in parallel {
-        assert_eq!(t, sequential[k], "omega = {}", omegas[k]);
+    let count = concurrency_size("INSTANCES", 32);
+    let threads = concurrency_size("THREADS", 8);
+    let steps = concurrency_size("STEPS", 500);
+    let jobs: Vec<Job> = (0..count)
+        .map(|k| Job {
+            k,
+            spur: k % 2 == 1,
+        })
+        .collect();
+    let sequential: Vec<Vec<Vec<u64>>> = jobs
+        .iter()
+        .map(|&job| {
+            let f = job.instance();
+            job.initialize(&f);
+            (0..steps).map(|n| job.step(&f, n, steps)).collect()
+        })
+        .collect();
+    let t0 = std::time::Instant::now();
+    let parallel = parallel_runs(&jobs, threads, steps);
+    println!(
+        "{count} instances ({} CombiningGear, {} SpurGearPair) x {steps} steps on {threads} threads: {:.2} s, bit-identical to one after another",
+        count.div_ceil(2),
+        count / 2,
+        t0.elapsed().as_secs_f64()
+    );
+    for (k, (p, s)) in parallel.iter().zip(&sequential).enumerate() {
+        assert_eq!(p.len(), steps);
+        assert!(
+            p == s,
+            "instance {k} ({:?}) differs from its sequential run",
+            jobs[k]
+        );
     }
     // And the runs do differ between parameters (the comparison is not vacuous).
-    assert_ne!(sequential[0], sequential[1]);
+    assert_ne!(sequential[0], sequential[2]);
+    assert_ne!(sequential[1], sequential[3]);
 }
 
 // ---------------------------------------------------------------------------------------

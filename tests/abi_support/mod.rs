@@ -547,6 +547,34 @@ impl Fmu {
         self.set_integer(&[v as u32], &[x])
     }
 
+    /// A new SpurGearPair instance (the same binary, the other GUID), `loggingOn = false`.
+    pub fn spur(name: &str) -> Self {
+        let mut args = InstantiateArgs::new(name, false);
+        args.guid = Some(CString::new(combining_gear::spur::SPUR_INFO.guid()).expect("GUID"));
+        Self::with_args(&args)
+    }
+
+    /// The bits of every Real and Integer variable of the model `info` describes (recorder
+    /// outputs included), for bit-identical comparisons of either model.
+    pub fn values_of(&self, info: &combining_gear::variables::ModelInfo) -> Vec<u64> {
+        let of = |t: VarType| -> Vec<u32> {
+            info.variables
+                .iter()
+                .filter(|v| v.ty == t)
+                .map(|v| v.vr)
+                .collect()
+        };
+        let reals = self.get_real(&of(VarType::Real)).expect("fmi2GetReal");
+        let ints = self
+            .get_integer(&of(VarType::Integer))
+            .expect("fmi2GetInteger");
+        reals
+            .iter()
+            .map(|x| x.to_bits())
+            .chain(ints.iter().map(|&i| i as u32 as u64))
+            .collect()
+    }
+
     /// The bits of every output (Real and Integer), for bit-identical comparisons.
     pub fn outputs(&self) -> Vec<u64> {
         let reals = self.get_real(&vrs_of(VarType::Real)).expect("fmi2GetReal");

@@ -281,3 +281,46 @@ def bits(values: Iterable[float] | np.ndarray) -> bytes:
 def wrap_angle(x: float) -> float:
     """``x`` [rad] wrapped to (-π, π]."""
     return math.remainder(x, 2.0 * math.pi)
+
+
+# --------------------------------------------------------------------------------------------
+# Concurrency runs (test_concurrency.py; also run in child processes, so module level)
+# --------------------------------------------------------------------------------------------
+
+def job_settings(model: str, k: int) -> dict[str, float | int | bool]:
+    """Start values of run ``k`` of ``model`` (each run different, the Lyapunov estimate on, so
+    that every part of the state matters)."""
+    x = k / 64.0
+    if model == "SpurGearPair":
+        return {"omega": 0.5 + x, "Fm": 0.1 + 0.2 * x, "x": 1.1, "lyapunov": 2,
+                "record_poincare": True}
+    return {"omega": 0.9 + 0.3 * x, "xi": 0.02, "psi2": 0.7, "lyapunov": 2}
+
+
+def run_jobs(unzipdirs: dict[str, str], jobs: Sequence[tuple[str, int]], steps: int,
+             h: float = 3.262090827812044e-4) -> list[bytes]:
+    """Instantiate one instance per job ``(model, k)`` in this process, initialize each with
+    :func:`job_settings`, then step all of them ``steps`` times, interleaved (every step: each
+    instance once, in turn), ``h`` seconds each (SpurGearPair: ``h`` in its own time unit times
+    ωₙ of CombiningGear, i.e. a comparable number of mesh periods); returns per job the bytes of
+    every Real variable after every step."""
+    fmus = {m: from_unzipdir(d) for m, d in unzipdirs.items()}
+    slaves, vrs, hs = [], [], []
+    try:
+        for model, k in jobs:
+            fmu = fmus[model]
+            s = GearSlave(fmu, name=f"{model}{k}")
+            slaves.append(s)
+            s.initialize(**job_settings(model, k))
+            vrs.append([v.valueReference for v in fmu.model_description.modelVariables
+                        if v.type == "Real"])
+            hs.append(h * 19261.22121925666 if model == "SpurGearPair" else h)
+        out: list[list[bytes]] = [[] for _ in jobs]
+        for _ in range(steps):
+            for j, s in enumerate(slaves):
+                s.step(hs[j])
+                out[j].append(bits(s.slave.getReal(vrs[j])))
+        return [b"".join(o) for o in out]
+    finally:
+        for s in slaves:
+            s.close()
