@@ -1034,7 +1034,8 @@ impl<'a> Fuzzer<'a> {
         // The models with the state of a fresh instance of each, once per library and
         // process (computing a GUID hashes the whole variable table: ~0.5 ms each, which
         // made short libFuzzer inputs slow).
-        static MODELS: OnceLock<Mutex<Vec<(String, [Model; 2])>>> = OnceLock::new();
+        type Cache = Mutex<Vec<(String, [Model; 2])>>;
+        static MODELS: OnceLock<Cache> = OnceLock::new();
         let cache = MODELS.get_or_init(|| Mutex::new(Vec::new()));
         let cached = cache
             .lock()
