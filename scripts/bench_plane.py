@@ -98,7 +98,9 @@ def main(argv=None) -> int:
             print(f"  lyapunov {r['lyapunov']}, {transient} transient: {seconds / 60:.1f} min "
                   f"on {r['workers']} workers")
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=1) + "\n")
+        from gearsim import atomic
+
+        atomic.write_text(args.json, json.dumps(rows, indent=1) + "\n")
     return 0
 
 

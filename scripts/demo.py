@@ -33,6 +33,9 @@ from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from gearsim import atomic  # noqa: E402
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 POINCARE = ("delta13", "delta13_rate", "delta23", "delta23_rate")
 
@@ -177,7 +180,7 @@ def simulate(args: argparse.Namespace, unzipdir: str) -> dict:
 
 
 def write_csv(path: pathlib.Path, periods: np.ndarray, samples: np.ndarray) -> None:
-    with path.open("w", newline="") as f:
+    with atomic.atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(("period",) + POINCARE)
         for p, row in zip(periods, samples):
@@ -216,7 +219,7 @@ def plot(path: pathlib.Path, res: dict) -> None:
     ax2.grid(alpha=0.3)
     fig.suptitle("CombiningGear: ω = {omega:g}, Eₙ = {En:g}, m_k = {mk:g}, b = {b:g}, "
                  "ξ = {xi:g}, ξ_b = {xi_b:g}  (T = {Tus:.2f} µs)".format(Tus=p["T"] * 1e6, **p))
-    fig.savefig(path, dpi=130)
+    atomic.save_figure(fig, path, dpi=130)
     plt.close(fig)
 
 

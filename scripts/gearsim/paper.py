@@ -33,6 +33,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from . import atomic
+
 __all__ = ["SweepPanel", "PlanePanel", "Preset", "PRESETS", "run_preset", "run_plane_panel",
            "register", "run"]
 
@@ -517,7 +519,7 @@ def _figure(preset: Preset, folders: list[pathlib.Path], png: pathlib.Path,
         sub = "\n".join(textwrap.wrap(preset.note, width=62 * cols)) + (f"\n{sub}" if sub else "")
     fig.suptitle(preset.title + (f"\n{sub}" if sub else ""), fontsize=10.5,
                  y=fig.subplotpars.top + 0.4 / fig.get_figheight(), va="bottom")
-    fig.savefig(png, dpi=140, bbox_inches="tight")
+    atomic.save_figure(fig, png, dpi=140, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -547,7 +549,7 @@ def _plane_figure(preset: Preset, folders: list[pathlib.Path], png: pathlib.Path
         axes[divmod(j, cols)].axis("off")
     fig.suptitle(preset.title + (f"\n{preset.note}" if preset.note else ""), fontsize=11)
     fig.tight_layout()
-    fig.savefig(png, dpi=130)
+    atomic.save_figure(fig, png, dpi=130)
     plt.close(fig)
     return True
 
@@ -642,8 +644,7 @@ def run_preset(fig: str, out: str | pathlib.Path, *, full: bool = False,
             if _plane_figure(preset, folders, root / f"fig{fig}.png"):
                 meta["figure_file"] = f"fig{fig}.png"
     meta["elapsed_s"] = round(time.perf_counter() - t0, 2)
-    (root / "meta.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False),
-                                    encoding="utf-8")
+    atomic.write_text(root / "meta.json", json.dumps(meta, indent=2, ensure_ascii=False))
     if not quiet:
         print(f"gear paper: Fig. {fig} done in {meta['elapsed_s']:.0f} s → {root}/", flush=True)
     return meta

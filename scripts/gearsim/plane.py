@@ -80,6 +80,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from gearsim import atomic
+
 #: The classes of :func:`gearsim.classify.classify`, in the order of their codes in the store.
 CLASSES = ("P", "QP", "chaos", "unconverged", "failed")
 CLASS_CODE = {name: code for code, name in enumerate(CLASSES)}
@@ -336,9 +338,7 @@ def _local_fmu_path(spec: PlaneSpec, blob: bytes | None) -> str:
                                 "bytes were sent)")
     local = pathlib.Path(tempfile.gettempdir()) / f"gearsim-{spec.fmu_sha256[:20]}.fmu"
     if not local.is_file():
-        tmp = local.with_name(f"{local.name}.{os.getpid()}.tmp")
-        tmp.write_bytes(blob)
-        os.replace(tmp, local)
+        atomic.write_bytes(local, blob)
     return str(local)
 
 
@@ -525,7 +525,10 @@ class BlockStore:
                 for p in (self.manifest, self.log):
                     p.unlink(missing_ok=True)
             self.dir.mkdir(parents=True, exist_ok=True)
-            _atomic_write_text(self.manifest, json.dumps(key, indent=1, sort_keys=True) + "\n")
+            atomic.write_text(self.manifest, json.dumps(key, indent=1, sort_keys=True) + "\n")
+        # Temporary files of a killed client (never under a final name) are garbage now.
+        atomic.remove_stale(self.dir)
+        atomic.remove_stale(self.dir.parent)
 
     def finished(self, spec: PlaneSpec, blocks: Sequence[Block]) -> dict[int, dict[str, Any]]:
         """The finished blocks on disk (those of this plane that load)."""
@@ -554,21 +557,12 @@ class BlockStore:
     def write(self, result: dict[str, Any]) -> None:
         """Write a finished block atomically (temporary file, fsync, rename), then log it."""
         final = self.path(int(result["block"]))
-        tmp = final.with_name(f".{final.stem}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as f:
-            np.savez(f, **result)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, final)
-        with open(self.log, "a") as f:
+        with atomic.atomic_path(final, fsync=True) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **result)  # atomic: f is the temporary file
+        with open(self.log, "a") as f:  # atomic: an append-only log, one line per block
             f.write(f"written {final.name} cells={len(result['iy'])} "
                     f"seconds={float(np.sum(result['seconds'])):.3f} worker={result['worker']}\n")
-
-
-def _atomic_write_text(path: pathlib.Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -702,7 +696,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
     blocks = make_blocks(ya.n, xa.n, rows, cols)
     results = store.finished(spec, blocks) if resume else {}
     pending = [b for b in blocks if b.id not in results]
-    with open(store.log, "a") as f:
+    with open(store.log, "a") as f:  # atomic: an append-only log, one line per run
         f.write(f"run pid={os.getpid()} resume={int(resume)} blocks={len(blocks)} "
                 f"finished={len(results)} pending={len(pending)}\n")
 
@@ -926,10 +920,8 @@ def write_outputs(ds, out: str | os.PathLike, *, figure: bool = True,
                   title: str | None = None) -> None:
     """``plane.nc``, ``plane.csv`` and (``figure``) ``plane.png`` in ``out``."""
     out = pathlib.Path(out)
-    nc = out / "plane.nc"
-    tmp = out / f".plane.nc.{os.getpid()}.tmp"
-    ds.to_netcdf(tmp, engine="netcdf4")
-    os.replace(tmp, nc)
+    with atomic.atomic_path(out / "plane.nc") as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4")
     write_csv(ds, out / "plane.csv")
     if figure:
         plot_plane(ds, out / "plane.png", title=title)
@@ -947,8 +939,7 @@ def write_csv(ds, path: str | os.PathLike) -> None:
     period = ds["period"].values
     lle = ds["lle"].values
     xs, ys = ds["x"].values, ds["y"].values
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w", newline="") as f:
+    with atomic.atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["x", "y", "class", "period", "lle"])
         for iy, yv in enumerate(ys):
@@ -957,7 +948,6 @@ def write_csv(ds, path: str | os.PathLike) -> None:
                 w.writerow([repr(float(xv)), repr(float(yv)), name,
                             int(period[iy, ix]) if name == "P" else "",
                             _num(float(lle[iy, ix]))])
-    os.replace(tmp, path)
 
 
 _LABELS = {
@@ -1066,10 +1056,8 @@ def plot_plane(ds, path: str | os.PathLike, *, title: str | None = None) -> None
     fig, ax = plt.subplots(figsize=(7.8, 5.6), dpi=130)
     draw_plane(ax, ds, title=title)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    fig.savefig(tmp)
+    atomic.save_figure(fig, path)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def load_plane(out: str | os.PathLike):

@@ -15,6 +15,8 @@ import pathlib
 import sys
 from collections import Counter
 
+from . import atomic
+
 
 def _counts(csv_path: pathlib.Path) -> str:
     """Class counts of a summary.csv or plane.csv, as 'P1: 12, chaos: 3, …'."""
@@ -67,7 +69,7 @@ def write_index(out: pathlib.Path, title: str = "CombiningGear results") -> path
             parts.append(f"<p>data: {links}</p>")
     parts.append("</body></html>")
     index = out / "index.html"
-    index.write_text("\n".join(parts), encoding="utf-8")
+    atomic.write_text(index, "\n".join(parts))
     return index
 
 

@@ -14,7 +14,11 @@ subcommand of ``./scripts/gear`` (:func:`register`, :func:`run`), whose output c
   directions in two colours);
 - ``DIR/meta.json``   every setting (and, when finished, counts and timings).
 
-Rows are appended and flushed point by point, so a long sweep can be watched as it runs.
+Rows are appended and flushed point by point, so a long sweep can be watched as it runs: while it
+runs they are in ``sweep.csv.part``, ``summary.csv.part`` and ``detail.csv.part``, renamed to the
+final names when the sweep completes (``meta.json`` then says ``"status": "complete"``). An
+interrupted sweep leaves its rows so far in the ``.part`` files and ``"status": "running"``;
+no file under a final name is ever half-written (:mod:`gearsim.atomic`).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from . import atomic
 from .classify import Classification, classify
 from .fmu import GearFMU
 
@@ -330,22 +335,28 @@ def _fmt(x: float) -> str:
     return "nan" if x is None or (isinstance(x, float) and math.isnan(x)) else repr(float(x))
 
 
+#: The files a sweep writes row by row.
+SWEEP_FILES = ("sweep.csv", "summary.csv", "detail.csv")
+
+
 class SweepWriter:
-    """Appends points to ``DIR/sweep.csv``, ``summary.csv`` and ``detail.csv``, flushing each."""
+    """Appends points to ``DIR/sweep.csv``, ``summary.csv`` and ``detail.csv``, flushing each:
+    to ``NAME.part`` while the sweep runs, renamed to ``NAME`` by :meth:`close` with
+    ``commit=True`` (a sweep that did not complete leaves only the ``.part`` files)."""
 
     def __init__(self, out: pathlib.Path) -> None:
         out.mkdir(parents=True, exist_ok=True)
-        self._files = []
+        self._files: list[atomic.PartFile] = []
         self.sweep = self._csv(out / "sweep.csv", SWEEP_COLUMNS)
         self.summary = self._csv(out / "summary.csv", SUMMARY_COLUMNS)
         self.detail = self._csv(out / "detail.csv", DETAIL_COLUMNS)
 
     def _csv(self, path: pathlib.Path, header: Sequence[str]):
-        f = open(path, "w", newline="", encoding="utf-8")
-        w = csv.writer(f, lineterminator="\n")
+        part = atomic.PartFile(path, newline="", encoding="utf-8")
+        w = csv.writer(part.file, lineterminator="\n")
         w.writerow(header)
-        f.flush()
-        self._files.append(f)
+        part.file.flush()
+        self._files.append(part)
         return w
 
     def write(self, p: SweepPoint) -> None:
@@ -363,22 +374,28 @@ class SweepWriter:
         self.detail.writerow((p.direction, v, c.cls, period, _fmt(p.lle), _fmt(p.lle_ends),
                               _fmt(p.lle_time), detail, f"{p.seconds:.3f}"))
         for f in self._files:
-            f.flush()
+            f.file.flush()
 
-    def close(self) -> None:
+    def close(self, commit: bool = False) -> None:
+        """Close the files; ``commit``: rename them to their final names."""
         for f in self._files:
-            f.close()
+            if commit:
+                f.commit()
+            else:
+                f.close()
 
 
 def write_sweep(points: Iterable[SweepPoint], out: str | os.PathLike) -> None:
     """Write ``points`` (from :func:`orbit_diagram`) as ``sweep.csv``, ``summary.csv`` and
-    ``detail.csv`` under ``out``."""
+    ``detail.csv`` under ``out`` (whole or not at all)."""
     w = SweepWriter(pathlib.Path(out))
+    done = False
     try:
         for p in points:
             w.write(p)
+        done = True
     finally:
-        w.close()
+        w.close(commit=done)
 
 
 def read_sweep(out: str | os.PathLike) -> dict:
@@ -467,7 +484,7 @@ def plot_sweep(out: str | os.PathLike, png: str | os.PathLike | None = None, *,
         ax.set_xlabel(SYMBOLS.get(param, param))
     if own:
         fig.tight_layout()
-        fig.savefig(png or pathlib.Path(out) / "sweep.png", dpi=150)
+        atomic.save_figure(fig, png or pathlib.Path(out) / "sweep.png", dpi=150)
         plt.close(fig)
 
 
@@ -572,9 +589,16 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
             "files": {"sweep.csv": list(SWEEP_COLUMNS), "summary.csv": list(SUMMARY_COLUMNS),
                       "detail.csv": list(DETAIL_COLUMNS)},
             "status": "running",
+            "while_running": "rows so far in sweep.csv.part, summary.csv.part, detail.csv.part; "
+                             "renamed to the final names when the sweep completes",
             **dict(extra_meta or {}),
         }
-        (out / "meta.json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
+        # A previous sweep's results in this folder must not sit beside this one's partial
+        # rows: they go now; this sweep's appear when it completes.
+        for name in (*SWEEP_FILES, "sweep.png"):
+            (out / name).unlink(missing_ok=True)
+        atomic.remove_stale(out)
+        atomic.write_text(out / "meta.json", json.dumps(meta, indent=2))
         writer = SweepWriter(out)
         legs = 2 if direction == "both" else 1
         total = legs * num
@@ -594,14 +618,16 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
                       f"{c.label:<11} λ₁ = {lle}  {p.seconds:6.2f} s  (≈{left:5.0f} s left){extra}",
                       flush=True)
 
+        completed = False
         try:
             points = orbit_diagram(g, param, values, n=record, Ttr=transient,
                                    u0="continue" if continuation else None, settings=settings,
                                    direction=direction, lyapunov=lyapunov_method,
                                    observe=observe, eps1=eps1, eps2=eps2, kmax=kmax,
                                    lle_estimate=lle_estimate, on_point=on_point)
+            completed = True
         finally:
-            writer.close()
+            writer.close(commit=completed)
         elapsed = time.perf_counter() - t0
         counts: dict[str, int] = {}
         for p in points:
@@ -614,8 +640,10 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
             failures=[{"direction": p.direction, "value": p.value, "message": p.message}
                       for p in points if p.failed],
         )
-        (out / "meta.json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
+        meta.pop("while_running", None)
+        # The figure first, then the metadata that says everything is there.
         plot_sweep(out, param=param, observe=g.observe, title=title)
+        atomic.write_text(out / "meta.json", json.dumps(meta, indent=2))
         if not quiet:
             print(f"gear sweep: {total} values in {elapsed:.1f} s "
                   f"({meta['periods_per_s']:.0f} mesh periods/s); {counts}; wrote {out}/")
