@@ -8,6 +8,9 @@ the whole module takes seconds of simulation; most of its time is dask start-up.
   continuation initial states (results must not depend on the number of workers);
 - a plane whose client is killed mid-run (SIGKILL on the CLI's process group) and resumed with
   ``--resume`` equals the uninterrupted plane, with every block computed once (block log);
+- a plane one of whose dask workers is killed mid-run (SIGKILL of the worker process; its nanny
+  starts a new one and the scheduler gives the lost task to a live worker) completes by itself
+  and equals the uninterrupted plane, every block written exactly once, no cell failed;
 - diverging cells (a huge load torque TL) are ``failed`` with the FMU's message and the plane
   completes, also when continuation has to restart after them;
 - ``plane.csv`` has exactly the columns ``x,y,class,period,lle``.
@@ -170,6 +173,63 @@ def test_killed_plane_resumes_without_loss_or_recomputation(fmu, tmp_path):
     assert rows[0] == ["x", "y", "class", "period", "lle"]
     assert len(rows) == 1 + total
     assert rows == read_csv(tmp_path / "reference" / "plane.csv")
+
+
+def test_a_killed_worker_is_replaced_and_the_plane_completes(fmu, tmp_path):
+    import threading
+
+    from distributed import Client, LocalCluster
+
+    x, y, total = "En:0.3:1.6:6", "b:0:0.12:4", 24
+    opts = dict(transient=1500, record=64, settings={"steps_per_period": 64}, lyapunov=2,
+                block="1x1", progress=False)
+    out = tmp_path / "workerkill"
+    blocks_dir = out / "blocks"
+    result: dict = {}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        pids = client.run(os.getpid)  # worker address -> pid of the worker process
+        victim = sorted(pids.values())[0]
+
+        def run():
+            try:
+                result["ds"] = plane.run_plane(fmu, x, y, scheduler=cluster.scheduler_address,
+                                               out=out, **opts)
+            except BaseException as exc:  # noqa: BLE001 - reported below
+                result["error"] = exc
+
+        thread = threading.Thread(target=run)
+        thread.start()
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and thread.is_alive():
+            if len(list(blocks_dir.glob("block_*.npz"))) >= 3:
+                break
+            time.sleep(0.005)
+        at_kill = len(list(blocks_dir.glob("block_*.npz")))
+        os.kill(victim, signal.SIGKILL)
+        thread.join(timeout=180)
+        assert not thread.is_alive(), "the plane did not finish after the worker was killed"
+        after = client.run(os.getpid)
+        # The kill hit work in progress: some block's task went to 'processing' twice (on the
+        # victim, then on a live worker) — yet it is written once below.
+        starts: dict[str, int] = {}
+        for t in cluster.scheduler.transition_log:
+            if t.finish == "processing" and str(t.key).startswith("plane-"):
+                starts[t.key] = starts.get(t.key, 0) + 1
+        rerun = sorted(k for k, n in starts.items() if n > 1)
+    assert "error" not in result, result.get("error")
+    assert 3 <= at_kill < total, f"kill came too late or too early: {at_kill} blocks"
+    assert victim not in after.values() and len(after) == 2, "the nanny did not replace it"
+    assert rerun, "no task was running on the killed worker"
+
+    written = _written(blocks_dir / "log.txt")
+    assert len(written) == len(set(written)) == total, "a block written twice or not at all"
+    ds = result["ds"]
+    assert (ds["class"].values != plane.CLASS_CODE["failed"]).all(), ds["message"].values
+
+    reference = plane.run_plane(fmu, x, y, workers=0, out=tmp_path / "reference", **opts)
+    assert_same_plane(reference, ds)
+    assert read_csv(out / "plane.csv") == read_csv(tmp_path / "reference" / "plane.csv")
 
 
 def test_resume_refuses_a_different_plane(fmu, tmp_path):
