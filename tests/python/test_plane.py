@@ -175,6 +175,9 @@ def test_killed_plane_resumes_without_loss_or_recomputation(fmu, tmp_path):
     assert rows == read_csv(tmp_path / "reference" / "plane.csv")
 
 
+# The replacement worker a nanny starts asks for the default dashboard port, busy on a shared
+# machine; harmless.
+@pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
 def test_a_killed_worker_is_replaced_and_the_plane_completes(fmu, tmp_path):
     import threading
 
