@@ -46,6 +46,19 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
+/// `x` reduced to [0, 2π). `rem_euclid` alone rounds a tiny negative `x` up to 2π itself
+/// (−1e−17 + 2π = 2π in f64); that point is 0.
+#[inline]
+pub fn wrap_tau(x: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let r = x.rem_euclid(tau);
+    if r < tau {
+        r
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -86,43 +99,25 @@ mod tests {
         assert!(sin_cos(f64::NAN).0.is_nan());
         assert!(sin_cos(f64::INFINITY).1.is_nan());
     }
-}
-
-/// `x` reduced to [0, 2π). `rem_euclid` alone rounds a tiny negative `x` up to 2π itself
-/// (−1e−17 + 2π = 2π in f64); that point is 0.
-#[inline]
-pub fn wrap_tau(x: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let r = x.rem_euclid(tau);
-    if r < tau {
-        r
-    } else {
-        0.0
-    }
-}
-
-#[cfg(test)]
-mod wrap_tests {
-    use super::wrap_tau;
-    use std::f64::consts::TAU;
 
     #[test]
     fn wrap_tau_stays_below_two_pi() {
+        let tau = std::f64::consts::TAU;
         for x in [
             -1e-17,
             -5e-324,
             -0.0,
             0.0,
-            TAU,
-            3.0 * TAU,
-            -TAU,
+            tau,
+            3.0 * tau,
+            -tau,
             7.0,
             -7.0,
             1e12,
             -1e12,
         ] {
             let w = wrap_tau(x);
-            assert!((0.0..TAU).contains(&w), "{x} -> {w}");
+            assert!((0.0..tau).contains(&w), "{x} -> {w}");
         }
         assert_eq!(wrap_tau(-1e-17), 0.0);
         assert_eq!(wrap_tau(1.0), 1.0);
