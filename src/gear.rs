@@ -577,6 +577,10 @@ impl Slave for GearSlave {
     fn boxed_clone(&self) -> Box<dyn Slave> {
         Box::new(self.clone())
     }
+
+    fn initialized(&self) -> bool {
+        self.initialized
+    }
 }
 
 /// The outputs computed from the reference state `y` (forces, speeds, translations) are

@@ -959,6 +959,20 @@ impl Instance {
         slave
             .check_outputs()
             .map_err(|what| FmuError::BadState(format!("{what} is not a finite number")))?;
+        // Before fmi2ExitInitializationMode the model is not initialized, after it it is
+        // (Error, reached also by a caught panic, may be either): a state whose two parts
+        // disagree was not written by this FMU, and would make set start values ineffective.
+        let consistent = match state {
+            State::Instantiated | State::InitializationMode => !slave.initialized(),
+            State::StepComplete | State::Terminated => slave.initialized(),
+            _ => true,
+        };
+        if !consistent {
+            return Err(FmuError::BadState(format!(
+                "instance state {state} but the model is {}initialized",
+                if slave.initialized() { "" } else { "not " }
+            )));
+        }
         let stop_time = if stop.is_nan() { None } else { Some(stop) };
         Ok(Decoded {
             state,

@@ -60,6 +60,9 @@ pub trait Slave: Send {
     fn fresh(&self) -> Box<dyn Slave>;
     /// A copy of this slave (for changes that are checked before they are kept).
     fn boxed_clone(&self) -> Box<dyn Slave>;
+    /// Whether [`Slave::initialize`] has built the initial state (set start values then no
+    /// longer rebuild it).
+    fn initialized(&self) -> bool;
 
     /// Fails, naming the first one, unless every Real variable is a finite number. Values
     /// in range can still overflow or underflow what is derived from them (a module of

@@ -313,6 +313,10 @@ impl Slave for SpurSlave {
     fn boxed_clone(&self) -> Box<dyn Slave> {
         Box::new(self.clone())
     }
+
+    fn initialized(&self) -> bool {
+        self.initialized
+    }
 }
 
 #[cfg(test)]

@@ -335,3 +335,28 @@ fn regression_the_fuzzer_finds_nothing_in_the_cases_that_found_the_bugs() {
         run_seed(&api, seed, 3000, config);
     }
 }
+
+#[test]
+fn regression_a_state_code_that_contradicts_the_model_is_refused() {
+    // Found (seed 101014 of scripts/fuzz, against the packaged library): a state saved in
+    // StepComplete with its state code forged to Instantiated deserialized; set start
+    // values then did not take effect (delta23 did not read back as set), since the model
+    // had been initialized already.
+    let donor = Fmu::in_state("donor", State::StepComplete);
+    let good = donor.state_bytes();
+    let f = Fmu::new("target");
+    for code in [0i32, 1] {
+        let mut b = good.clone();
+        b[abi_support::STATE_CODE_AT..abi_support::STATE_CODE_AT + 4]
+            .copy_from_slice(&code.to_le_bytes());
+        reseal(&mut b);
+        assert_state_refused(&f, &b, "but the model is initialized");
+    }
+    // And the other way: a state saved before initialization, forged to StepComplete.
+    let early = Fmu::in_state("early", State::InitializationMode).state_bytes();
+    let mut b = early.clone();
+    b[abi_support::STATE_CODE_AT..abi_support::STATE_CODE_AT + 4]
+        .copy_from_slice(&2i32.to_le_bytes());
+    reseal(&mut b);
+    assert_state_refused(&f, &b, "but the model is not initialized");
+}
