@@ -433,6 +433,8 @@ impl Numerics {
             tolerance: self.tolerance,
             h_max_adaptive: TAU / (4.0 * mesh_rate.max(1.0)),
             locate: self.locate,
+            // The work of the most fixed substeps a call may take (4 evaluations each).
+            max_evaluations: (4.0 * MAX_SUBSTEPS_PER_CALL) as u64,
         }
     }
 
@@ -534,5 +536,10 @@ mod tests {
         assert_eq!(per_period(0.25), 256.0);
         assert_eq!(per_period(0.3), (128.0_f64 / 0.6).ceil());
         assert!(n.settings(0.01).h_max <= TAU / 64.0 + 1e-15);
+        // The varying-step variant may do the work of the most fixed substeps a call takes.
+        assert_eq!(
+            n.settings(1.0).max_evaluations as f64,
+            4.0 * MAX_SUBSTEPS_PER_CALL
+        );
     }
 }

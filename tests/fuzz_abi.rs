@@ -360,3 +360,42 @@ fn regression_a_state_code_that_contradicts_the_model_is_refused() {
     reseal(&mut b);
     assert_state_refused(&f, &b, "but the model is not initialized");
 }
+
+/// The case the watchdog caught (seed 101006 of scripts/fuzz): a gear bearing stiffness of
+/// 1e18 N/m with adaptive stepping; one fmi2DoStep of 1 s ran for many minutes. Now it
+/// fails, with the instance in Error and the state before the step kept, after the work of
+/// the most fixed substeps one call may take (about a minute: ignored, run by hand).
+#[test]
+#[ignore = "takes about a minute by design"]
+fn regression_a_stiff_adaptive_step_stops_at_the_work_limit() {
+    let f = Fmu::new("stiff");
+    f.to_init(Some(1.0));
+    assert_eq!(f.set(V::Kb3, 1e18), OK);
+    assert_eq!(
+        f.set_boolean(
+            &[V::Adaptive as u32],
+            &[combining_gear::fmi2::types::fmi2True]
+        ),
+        OK
+    );
+    assert_eq!(f.exit_init(), OK);
+    let before = f.state_bytes();
+    let t0 = Instant::now();
+    f.take_log();
+    assert_eq!(f.step(0.999), ERROR);
+    println!(
+        "refused after {:.1} s: {:?}",
+        t0.elapsed().as_secs_f64(),
+        f.log()
+    );
+    assert!(
+        f.logged(&["vector-field evaluations needed"]),
+        "{:#?}",
+        f.log()
+    );
+    assert_eq!(f.state(), State::Error);
+    assert_eq!(
+        abi_support::without_state_code(&f.state_bytes()),
+        abi_support::without_state_code(&before)
+    );
+}

@@ -130,6 +130,7 @@ fn adaptive(tolerance: f64, locate: bool) -> SolverSettings {
         tolerance,
         h_max_adaptive: TAU / 4.0,
         locate,
+        max_evaluations: 0,
     }
 }
 

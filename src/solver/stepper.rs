@@ -21,6 +21,12 @@ pub struct SolverSettings {
     /// Locate the zero crossings of the system's switching functions inside each step and
     /// restart the step there.
     pub locate: bool,
+    /// Most vector-field evaluations one call to [`Integrator::advance`] may make in the
+    /// varying-step variant, whose number of steps is not known beforehand (a stiff system
+    /// at a tight tolerance can need steps far below `h_max_adaptive`); beyond it the call
+    /// fails with [`SolverError::TooMuchWork`]. 0: no limit. (Fixed substeps are counted
+    /// before the first one: [`MAX_SUBSTEPS`].)
+    pub max_evaluations: u64,
 }
 
 /// Counters of the work done.
@@ -48,6 +54,13 @@ pub enum SolverError {
     /// The span was not a positive finite number, or needs more than [`MAX_SUBSTEPS`].
     #[error("span must be positive, finite and at most {MAX_SUBSTEPS:e} substeps, got {span}")]
     BadSpan { span: f64 },
+    /// The varying-step variant used up [`SolverSettings::max_evaluations`].
+    #[error("more than {evaluations} vector-field evaluations needed (stopped {at:e} into the span of {span:e}): the steps the tolerance requires are too small for this span; use shorter communication steps, a looser tolerance or fixed substeps")]
+    TooMuchWork {
+        evaluations: u64,
+        at: f64,
+        span: f64,
+    },
 }
 
 /// The stepper's own state: the step the varying-step variant proposes next, and counters.
@@ -340,7 +353,16 @@ impl Integrator {
             sys.rhs(y, &mut f0);
             mode.set_from(sys, y, &f0, self.h_next.min(h_cap));
         }
+        let first_evaluation = self.stats.rhs_evaluations;
         while done < span {
+            let used = self.stats.rhs_evaluations.wrapping_sub(first_evaluation);
+            if settings.max_evaluations > 0 && used > settings.max_evaluations {
+                return Err(SolverError::TooMuchWork {
+                    evaluations: settings.max_evaluations,
+                    at: done,
+                    span,
+                });
+            }
             let md = mode.as_slice();
             sys.rhs_in_mode(y, &mut f0, md);
             self.stats.rhs_evaluations += 1;
@@ -451,6 +473,56 @@ impl Mode {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// y'' = −k y with k = 1e8: a stiff oscillator (ω = 1e4) that step doubling at a tight
+    /// tolerance resolves only with steps near 1e-4.
+    struct Stiff;
+    impl OdeSystem<2> for Stiff {
+        fn rhs(&self, y: &[f64; 2], dy: &mut [f64; 2]) {
+            dy[0] = y[1];
+            dy[1] = -1e8 * y[0];
+        }
+    }
+
+    #[test]
+    fn the_varying_step_variant_stops_at_its_work_limit() {
+        // Found by the ABI fuzzer (issue 5): kb3 = 1e18 N/m with adaptive stepping made one
+        // fmi2DoStep of 1 s run for many minutes (the a-priori substep check counts steps
+        // of h_max_adaptive). Now the call fails after max_evaluations.
+        let settings = SolverSettings {
+            h_max: 0.1,
+            adaptive: true,
+            tolerance: 1e-10,
+            h_max_adaptive: 0.1,
+            locate: false,
+            max_evaluations: 100_000,
+        };
+        let mut integrator = Integrator::new();
+        let mut y = [1.0, 0.0];
+        let err = integrator
+            .advance(&Stiff, &mut y, 100.0, &settings, |_, _| {})
+            .expect_err("too much work");
+        assert!(
+            matches!(
+                err,
+                SolverError::TooMuchWork {
+                    evaluations: 100_000,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(integrator.stats.rhs_evaluations <= 100_000 + 20);
+        // Without the limit a short span completes.
+        let unlimited = SolverSettings {
+            max_evaluations: 0,
+            ..settings
+        };
+        let mut y = [1.0, 0.0];
+        Integrator::new()
+            .advance(&Stiff, &mut y, 1e-2, &unlimited, |_, _| {})
+            .expect("a short span");
+    }
 
     #[test]
     fn hermite_root_finds_root_of_cubic_interpolant() {

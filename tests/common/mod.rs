@@ -297,6 +297,7 @@ pub fn fixed(h: f64, locate: bool) -> SolverSettings {
         tolerance: 1e-8,
         h_max_adaptive: h,
         locate,
+        max_evaluations: 0,
     }
 }
 

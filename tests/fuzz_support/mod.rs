@@ -492,12 +492,14 @@ struct Watchdog {
 }
 
 /// Seconds one call may take before the watchdog aborts the process
-/// (`FUZZ_HANG_SECONDS`, default 60).
+/// (`FUZZ_HANG_SECONDS`, default 180: the FMU allows one call about a minute of work — 2.5e8
+/// fixed substeps, or as many vector-field evaluations with varying steps — which takes
+/// 55–65 s on the 2-core machine the tests were written on).
 pub fn hang_limit() -> Duration {
     let s = std::env::var("FUZZ_HANG_SECONDS")
         .ok()
         .and_then(|s| s.parse::<f64>().ok())
-        .unwrap_or(60.0);
+        .unwrap_or(180.0);
     Duration::from_secs_f64(s)
 }
 
@@ -958,6 +960,9 @@ pub struct Fuzzer<'a> {
     beat: Arc<Beat>,
     /// The instance of the call being checked (for the violation report).
     cur: Option<usize>,
+    /// `FUZZ_TRACE_FROM=N`: from fuzzed call N on, print each call and the variables of its
+    /// instance to stderr before making it (to see what a hang or crash was given).
+    trace_from: u64,
 }
 
 /// The expected status of a call.
@@ -1058,6 +1063,10 @@ impl<'a> Fuzzer<'a> {
             history: VecDeque::new(),
             beat,
             cur: None,
+            trace_from: std::env::var("FUZZ_TRACE_FROM")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(u64::MAX),
         };
         if need_fresh {
             for m in 0..2 {
@@ -1107,28 +1116,8 @@ impl<'a> Fuzzer<'a> {
         for h in &self.history {
             let _ = writeln!(s, "  {h}");
         }
-        if let Some(inst) = self.cur.and_then(|i| self.insts.get(i)) {
-            let md = &self.models[inst.model];
-            let _ = writeln!(
-                s,
-                "instance {} ({}), reference {:?}; variables before the call:",
-                inst.name, md.info.identifier, inst.f
-            );
-            if let Some(v) = inst.last.as_ref().and_then(|l| l.values.as_ref()) {
-                for (k, &vr) in md.reals.iter().enumerate().filter(|(_, &vr)| vr < 1000) {
-                    let name = md.info.variable(vr).map_or("?", |v| v.name);
-                    let _ = write!(s, " {name}={}", show(f64::from_bits(v.reals[k])));
-                }
-                for (k, &vr) in md.ints.iter().enumerate() {
-                    let name = md.info.variable(vr).map_or("?", |v| v.name);
-                    let _ = write!(s, " {name}={}", v.ints[k]);
-                }
-                for (k, &vr) in md.bools.iter().enumerate() {
-                    let name = md.info.variable(vr).map_or("?", |v| v.name);
-                    let _ = write!(s, " {name}={}", v.bools[k]);
-                }
-                let _ = writeln!(s);
-            }
+        if let Some(i) = self.cur {
+            let _ = writeln!(s, "variables before the call: {}", self.dump(i));
         }
         panic!("{s}");
     }
@@ -1140,8 +1129,46 @@ impl<'a> Fuzzer<'a> {
         self.history.push_back(desc);
     }
 
+    /// The variables of instance `i` as of its last snapshot, as text.
+    fn dump(&self, i: usize) -> String {
+        let mut s = String::new();
+        let Some(inst) = self.insts.get(i) else {
+            return s;
+        };
+        let md = &self.models[inst.model];
+        let _ = write!(
+            s,
+            "instance {} ({}), reference {:?}:",
+            inst.name, md.info.identifier, inst.f
+        );
+        if let Some(v) = inst.last.as_ref().and_then(|l| l.values.as_ref()) {
+            for (k, &vr) in md.reals.iter().enumerate().filter(|(_, &vr)| vr < 1000) {
+                let name = md.info.variable(vr).map_or("?", |v| v.name);
+                let _ = write!(s, " {name}={}", show(f64::from_bits(v.reals[k])));
+            }
+            for (k, &vr) in md.ints.iter().enumerate() {
+                let name = md.info.variable(vr).map_or("?", |v| v.name);
+                let _ = write!(s, " {name}={}", v.ints[k]);
+            }
+            for (k, &vr) in md.bools.iter().enumerate() {
+                let name = md.info.variable(vr).map_or("?", |v| v.name);
+                let _ = write!(s, " {name}={}", v.bools[k]);
+            }
+        }
+        s
+    }
+
     /// Marks the start of a fuzzed call (for the watchdog and the history).
     fn begin(&mut self, f: F, desc: String) -> Instant {
+        if self.stats.calls + 1 >= self.trace_from {
+            use std::io::Write as _;
+            let dump = self.cur.map(|i| self.dump(i)).unwrap_or_default();
+            let _ = writeln!(
+                std::io::stderr(),
+                "call {}: {desc}\n  {dump}",
+                self.stats.calls + 1
+            );
+        }
         self.stats.calls += 1;
         self.stats.per_function[f.index()] += 1;
         *self.beat.what.lock().unwrap_or_else(|e| e.into_inner()) = format!(
