@@ -419,7 +419,37 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         if !(0.0..TAU).contains(&e.sample_phase) || !e.z.iter().all(|v| v.is_finite()) {
             return Err(SlaveError::Decode("engine state out of range".into()));
         }
+        // What a step can leave: finite sums over a non-negative time, a non-negative next
+        // step size, finite samples (a forged payload could hold anything).
+        let finite = [e.lyapunov_sum, e.lyapunov_time, e.integrator.h_next]
+            .iter()
+            .chain(e.samples.iter().flatten())
+            .all(|v| v.is_finite());
+        if !finite || e.lyapunov_time < 0.0 || e.integrator.h_next < 0.0 {
+            return Err(SlaveError::Decode(
+                "Lyapunov sums, step size or samples out of range".into(),
+            ));
+        }
         Ok(e)
+    }
+
+    /// Fails unless the reference state is one a step leaves: its angles normalised by
+    /// `model` (a decoded state with a mesh phase outside [0, 2π) was not saved by the FMU).
+    pub fn check_normalized<M: Dynamics<N, NA>>(&self, model: &M) -> Result<(), SlaveError> {
+        let y = self.state();
+        let mut wrapped = y;
+        model.normalize(&mut wrapped);
+        if wrapped
+            .iter()
+            .zip(&y)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+        {
+            Ok(())
+        } else {
+            Err(SlaveError::Decode(
+                "an angle of the state is outside its range [0, 2 pi)".into(),
+            ))
+        }
     }
 }
 
@@ -508,6 +538,8 @@ impl Numerics {
             tolerance: self.tolerance,
             h_max_adaptive: TAU / (4.0 * mesh_rate.max(1.0)),
             locate: self.locate,
+            // The work of the most fixed substeps a call may take (4 evaluations each).
+            max_evaluations: (4.0 * MAX_SUBSTEPS_PER_CALL) as u64,
         }
     }
 
@@ -559,8 +591,9 @@ impl Numerics {
 
 impl<const N: usize, const NA: usize> Engine<N, NA> {
     /// One communication step of `span` (dimensionless) with `numerics` at mesh frequency
-    /// `mesh_rate`; on any failure (solver error, non-finite state or a state beyond `limit`)
-    /// the engine is left exactly as before.
+    /// `mesh_rate`; on any failure (solver error, non-finite state, a state beyond `limit`,
+    /// or a final reference state that `accept` refuses, e.g. because an output computed
+    /// from it overflows) the engine is left exactly as before.
     pub fn step<M: Dynamics<N, NA>>(
         &mut self,
         model: &M,
@@ -568,13 +601,19 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         numerics: &Numerics,
         mesh_rate: f64,
         limit: f64,
+        accept: impl FnOnce(&[f64; N]) -> Result<(), String>,
     ) -> Result<(), SlaveError> {
         let saved = self.clone();
         let settings = numerics.settings(mesh_rate);
         let result = self
             .advance(model, span, &settings, numerics)
             .map_err(SlaveError::from)
-            .and_then(|()| self.check_finite(limit));
+            .and_then(|()| self.check_finite(limit))
+            .and_then(|()| {
+                accept(&self.state()).map_err(|what| SlaveError::Diverged {
+                    detail: format!("{what} is not a finite number"),
+                })
+            });
         if result.is_err() {
             *self = saved;
         }
@@ -597,5 +636,10 @@ mod tests {
         assert_eq!(per_period(0.25), 256.0);
         assert_eq!(per_period(0.3), (128.0_f64 / 0.6).ceil());
         assert!(n.settings(0.01).h_max <= TAU / 64.0 + 1e-15);
+        // The varying-step variant may do the work of the most fixed substeps a call takes.
+        assert_eq!(
+            n.settings(1.0).max_evaluations as f64,
+            4.0 * MAX_SUBSTEPS_PER_CALL
+        );
     }
 }

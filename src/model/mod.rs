@@ -18,3 +18,4 @@ pub use energy::{integral, IntegralSystem};
 pub use parameters::{Derived, Excitation, GearParameters, Loads};
 pub use spur::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 pub use tangent::{PairSystem, TangentSystem, NA, NQ};
+pub use trig::wrap_tau;

@@ -13,6 +13,7 @@ use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::ptr::{null, null_mut};
 use std::sync::{Arc, Mutex, MutexGuard};
 
+#[allow(unused_imports)]
 pub use fmi2Status::{fmi2Discard as DISCARD, fmi2Error as ERROR, fmi2OK as OK};
 
 /// One mesh period at the default parameters `[s]` (the DefaultExperiment step).
@@ -60,6 +61,11 @@ impl Collector {
     /// Everything collected so far.
     pub fn entries(&self) -> Vec<LogEntry> {
         self.lock().clone()
+    }
+
+    /// Removes and returns everything collected so far.
+    pub fn take(&self) -> Vec<LogEntry> {
+        std::mem::take(&mut *self.lock())
     }
 
     fn lock(&self) -> MutexGuard<'_, Vec<LogEntry>> {
@@ -539,6 +545,34 @@ impl Fmu {
     /// `fmi2SetInteger` of one variable.
     pub fn set_int(&self, v: GearVar, x: i32) -> fmi2Status {
         self.set_integer(&[v as u32], &[x])
+    }
+
+    /// A new SpurGearPair instance (the same binary, the other GUID), `loggingOn = false`.
+    pub fn spur(name: &str) -> Self {
+        let mut args = InstantiateArgs::new(name, false);
+        args.guid = Some(CString::new(combining_gear::spur::SPUR_INFO.guid()).expect("GUID"));
+        Self::with_args(&args)
+    }
+
+    /// The bits of every Real and Integer variable of the model `info` describes (recorder
+    /// outputs included), for bit-identical comparisons of either model.
+    pub fn values_of(&self, info: &combining_gear::variables::ModelInfo) -> Vec<u64> {
+        let of = |t: VarType| -> Vec<u32> {
+            info.variables
+                .iter()
+                .filter(|v| v.ty == t)
+                .map(|v| v.vr)
+                .collect()
+        };
+        let reals = self.get_real(&of(VarType::Real)).expect("fmi2GetReal");
+        let ints = self
+            .get_integer(&of(VarType::Integer))
+            .expect("fmi2GetInteger");
+        reals
+            .iter()
+            .map(|x| x.to_bits())
+            .chain(ints.iter().map(|&i| i as u32 as u64))
+            .collect()
     }
 
     /// The bits of every output (Real and Integer), for bit-identical comparisons.
