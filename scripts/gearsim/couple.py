@@ -50,6 +50,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from . import atomic
 from .drivetrain import COMPONENTS, RunUp, gear_constants, read_ssp, write_ssp
 from .fmu import REPO_ROOT
 from .master import CouplingError, Master, StepRejected
@@ -181,8 +182,9 @@ def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
         writer = fh = None
         if out_dir is not None:
             out_dir.mkdir(parents=True, exist_ok=True)
-            fh = open(out_dir / "history.csv", "w", newline="")
-            writer = csv.writer(fh)
+            # Rows are written as they come (history.csv.part), renamed when the run ends.
+            fh = atomic.PartFile(out_dir / "history.csv", newline="")
+            writer = csv.writer(fh.file)
             writer.writerow(COLUMNS)
         bar = None
         if progress:
@@ -214,7 +216,7 @@ def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
                 if writer:
                     writer.writerow(rows[-1])
                     if len(rows) % 2000 == 0:
-                        fh.flush()
+                        fh.file.flush()
                 if bar is not None and (m.time - last_shown > stop / 500 or m.time >= stop):
                     bar.update(m.time - last_shown)
                     last_shown = m.time
@@ -224,7 +226,10 @@ def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
             if bar is not None:
                 bar.close()
             if fh is not None:
-                fh.close()
+                if m.time >= stop:
+                    fh.commit()
+                else:
+                    fh.close()
         steps, rejected, repeated = m.steps, m.rejected, m.repeated
     elapsed = _time.perf_counter() - started
     history = np.asarray(rows, dtype=float)
@@ -239,7 +244,7 @@ def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
         "power_balance": power_balance(history),
     }
     if out_dir is not None:
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        atomic.write_text(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     return {"history": history, "summary": summary}
 
 
@@ -384,7 +389,7 @@ def _cmd_couple(a) -> int:
         cmp = compare_with_fmpy(ssp, res["history"], step, summary["stop"])
         cmp.pop("result")
         summary["fmpy_ssp"] = cmp
-        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     pb = summary["power_balance"]
     print(f"gear couple: {summary['steps']} steps ({summary['rejected_steps']} rejected) in "
           f"{summary['cpu_seconds']:.1f} s; power balance: W_in = {pb['input_work']:.6g} J, "

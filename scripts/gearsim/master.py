@@ -40,6 +40,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
+from . import atomic
 from .fmu import _log, parse_value
 
 __all__ = ["Master", "StepRejected", "CouplingError"]
@@ -114,7 +115,7 @@ class Master:
             for comp, source in sysm.components.items():
                 dest = pathlib.Path(self._tmp) / f"{comp}.fmu"
                 try:
-                    dest.write_bytes(z.read(source))
+                    atomic.write_bytes(dest, z.read(source))
                 except KeyError:
                     raise CouplingError(f"{sysm.path}: component {comp}: {source} is not in "
                                         "the SSP") from None

@@ -19,6 +19,8 @@ from typing import Sequence
 
 import numpy as np
 
+from . import atomic
+
 __all__ = ["MODES", "mode_frequencies", "spectrogram", "order_amplitudes", "plot_all"]
 
 #: Undamped linear modes of MODEL.md §8 (b = 0, m_k = 0), in units of ωₙ.
@@ -187,7 +189,7 @@ def plot_speeds(history: np.ndarray, summary: dict, path: pathlib.Path) -> pathl
     b.grid(alpha=0.3)
     fig.suptitle("Drivetrain run-up: speeds and mesh frequency")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic.save_figure(fig, path, dpi=130)
     plt.close(fig)
     return path
 
@@ -241,7 +243,7 @@ def plot_mesh(history: np.ndarray, summary: dict, path: pathlib.Path) -> pathlib
     b.grid(alpha=0.3)
     fig.suptitle("Mesh deflection and force (envelopes of the mesh-frequency oscillation)")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic.save_figure(fig, path, dpi=130)
     plt.close(fig)
     return path
 
@@ -315,7 +317,7 @@ def plot_runup(history: np.ndarray, summary: dict, path: pathlib.Path,
     b.legend(loc="upper left", fontsize=8)
     b.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    atomic.save_figure(fig, path, dpi=130)
     plt.close(fig)
     return path
 

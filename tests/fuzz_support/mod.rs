@@ -2091,7 +2091,11 @@ impl<'a> Fuzzer<'a> {
             expect = Expect::OkOrNotFinite;
             if self.insts[i].model == 0 {
                 let wn = self.read_real(i, "omega_n");
-                if !(wn.is_finite() && wn > 0.0) {
+                // ... and the energy integrals together with a Lyapunov method (both would
+                // use the state's companion slots).
+                let excluded =
+                    self.read_bool(i, "energy_balance") && self.read_int(i, "lyapunov") != 0;
+                if !(wn.is_finite() && wn > 0.0) || excluded {
                     expect = Expect::Is(ERROR);
                 }
             }
@@ -2376,6 +2380,13 @@ impl<'a> Fuzzer<'a> {
         let info = self.models[m].info;
         let n = self.some_count();
         let vrs: Vec<u32> = (0..n).map(|_| self.some_vr(m, Some(ty))).collect();
+        // CombiningGear: the tunable `lyapunov`, switched on after initialization, would take
+        // the state slots of `energy_balance`'s integrals, so it is refused while that is on.
+        let lyapunov_excluded = m == 0
+            && ty == VarType::Integer
+            && !matches!(st, St::Instantiated | St::InitializationMode)
+            && standard_allows(f, st)
+            && self.read_bool(i, "energy_balance");
         let mut reals = Vec::with_capacity(n);
         let mut ints = Vec::with_capacity(n);
         let mut valid = standard_allows(f, st);
@@ -2393,6 +2404,8 @@ impl<'a> Fuzzer<'a> {
                     valid &= v.is_some_and(|v| {
                         v.ty == ty && settable_in(v, st) && in_range(v, f64::from(x))
                     });
+                    valid &=
+                        !(lyapunov_excluded && x != 0 && v.is_some_and(|v| v.name == "lyapunov"));
                 }
                 VarType::Boolean => {
                     let x = self.pick(&[fmi2False, fmi2True, fmi2True, 2, -1, i32::MIN]);

@@ -75,10 +75,18 @@ class LogRecorder:
         self.echo = echo
         self.callbacks = fmi2CallbackFunctions()
         self._logger = fmi2CallbackLoggerTYPE(self._log)  # kept alive with the recorder
-        self.callbacks.logger = self._logger
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self.callbacks))
+        self._add_proxy = addLoggerProxy
+        self.register()
+
+    def register(self) -> None:
+        """(Re-)make this the process's Python logger: other code in the process (the
+        harness's GearFMU, the coupling master) registers its own, and fmpy's proxy calls only
+        the most recent. The struct gets our function back first: ``addLoggerProxy`` keeps
+        the struct's logger as the Python logger and puts its proxy in its place."""
+        self.callbacks.logger = self._logger
+        self._add_proxy(byref(self.callbacks))
 
     @staticmethod
     def _text(b: bytes | None) -> str:
@@ -108,10 +116,14 @@ _RECORDER: LogRecorder | None = None
 
 
 def recorder() -> LogRecorder:
-    """The process-wide :class:`LogRecorder` (created on first use)."""
+    """The process-wide :class:`LogRecorder` (created on first use), registered as the
+    process's Python logger again at every call (every instantiation and every ``log``
+    fixture)."""
     global _RECORDER
     if _RECORDER is None:
         _RECORDER = LogRecorder()
+    else:
+        _RECORDER.register()
     return _RECORDER
 
 
