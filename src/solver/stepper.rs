@@ -29,7 +29,9 @@ pub struct SolverSettings {
     pub max_evaluations: u64,
 }
 
-/// Counters of the work done.
+/// Counters of the work done. They wrap around instead of overflowing: they are
+/// diagnostics, and a restored FMU state may hold any value (a forged one near `u64::MAX` made
+/// a build with overflow checks panic; found by the cargo-fuzz target `deserialize`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Stats {
     /// Vector-field evaluations.
@@ -125,6 +127,12 @@ fn hermite_root(h: f64, s0: f64, r0: f64, s1: f64, r1: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// Adds `n` to a work counter, wrapping (see [`Stats`]).
+#[inline]
+fn bump(counter: &mut u64, n: u64) {
+    *counter = counter.wrapping_add(n);
+}
+
 impl Integrator {
     /// A fresh integrator.
     pub const fn new() -> Self {
@@ -180,7 +188,7 @@ impl Integrator {
         for k in 0..n {
             sys.rhs_in_mode(y, &mut f0, mode.as_slice());
             gill_step_in_mode(sys, y, &f0, h, &mut y1, mode.as_slice());
-            self.stats.rhs_evaluations += 4;
+            bump(&mut self.stats.rhs_evaluations, 4);
             if locate {
                 self.finish_with_location(
                     sys,
@@ -194,7 +202,7 @@ impl Integrator {
                 )?;
             } else {
                 *y = y1;
-                self.stats.accepted_steps += 1;
+                bump(&mut self.stats.accepted_steps, 1);
                 observe(y, h);
             }
             // A diverged state stays diverged: stop instead of stepping NaNs to the end.
@@ -247,7 +255,7 @@ impl Integrator {
                 break;
             }
             sys.rhs_in_mode(y1, &mut f1, mode.as_slice());
-            self.stats.rhs_evaluations += 1;
+            bump(&mut self.stats.rhs_evaluations, 1);
             sys.switches(y1, &f1, &mut s1[..m], &mut r1[..m]);
             let mut theta = [f64::INFINITY; MAX_SWITCHES];
             for j in 0..m {
@@ -283,16 +291,16 @@ impl Integrator {
             let mut ye = [0.0; N];
             self.piece(sys, y, f0, h_event, settings, &near, &mut ye);
             *y = ye;
-            self.stats.accepted_steps += 1;
-            self.stats.located_crossings += 1;
+            bump(&mut self.stats.accepted_steps, 1);
+            bump(&mut self.stats.located_crossings, 1);
             observe(y, h_event);
             rest -= h_event;
             sys.rhs_in_mode(y, f0, mode.as_slice());
-            self.stats.rhs_evaluations += 1;
+            bump(&mut self.stats.rhs_evaluations, 1);
             self.piece(sys, y, f0, rest, settings, mode, y1);
         }
         *y = *y1;
-        self.stats.accepted_steps += 1;
+        bump(&mut self.stats.accepted_steps, 1);
         observe(y, rest);
         if y.iter().all(|v| v.is_finite()) {
             Ok(())
@@ -320,10 +328,10 @@ impl Integrator {
             gill_step_in_mode(sys, y, f0, 0.5 * h, &mut half, mode);
             sys.rhs_in_mode(&half, &mut fh, mode);
             gill_step_in_mode(sys, &half, &fh, 0.5 * h, out, mode);
-            self.stats.rhs_evaluations += 7;
+            bump(&mut self.stats.rhs_evaluations, 7);
         } else {
             gill_step_in_mode(sys, y, f0, h, out, mode);
-            self.stats.rhs_evaluations += 3;
+            bump(&mut self.stats.rhs_evaluations, 3);
         }
     }
 
@@ -365,7 +373,7 @@ impl Integrator {
             }
             let md = mode.as_slice();
             sys.rhs_in_mode(y, &mut f0, md);
-            self.stats.rhs_evaluations += 1;
+            bump(&mut self.stats.rhs_evaluations, 1);
             let remaining = span - done;
             let proposal = self.h_next.min(h_cap);
             let last = proposal >= remaining * (1.0 - 1e-10);
@@ -374,7 +382,7 @@ impl Integrator {
             gill_step_in_mode(sys, y, &f0, 0.5 * h, &mut half, md);
             sys.rhs_in_mode(&half, &mut fh, md);
             gill_step_in_mode(sys, &half, &fh, 0.5 * h, &mut small, md);
-            self.stats.rhs_evaluations += 10;
+            bump(&mut self.stats.rhs_evaluations, 10);
             let mut err = 0.0_f64;
             for i in 0..N {
                 let scale = settings.tolerance * (1.0 + y[i].abs().max(small[i].abs()));
@@ -389,7 +397,7 @@ impl Integrator {
                 (0.9 * err.powf(-0.2)).clamp(0.2, 4.0)
             };
             if err > 1.0 {
-                self.stats.rejected_steps += 1;
+                bump(&mut self.stats.rejected_steps, 1);
                 self.h_next = h * factor;
                 if self.h_next < h_floor {
                     return Err(SolverError::StepSizeUnderflow {
@@ -408,7 +416,7 @@ impl Integrator {
                 )?;
             } else {
                 *y = small;
-                self.stats.accepted_steps += 1;
+                bump(&mut self.stats.accepted_steps, 1);
                 observe(y, h);
             }
             done += h;
@@ -481,6 +489,41 @@ mod tests {
         fn rhs(&self, y: &[f64; 2], dy: &mut [f64; 2]) {
             dy[0] = y[1];
             dy[1] = -1e8 * y[0];
+        }
+    }
+
+    #[test]
+    fn counters_near_their_maximum_wrap_instead_of_overflowing() {
+        // A restored state may hold any counter values (cargo-fuzz, target deserialize:
+        // "attempt to add with overflow" in a build with overflow checks, e.g. `cargo test`).
+        let full = Stats {
+            rhs_evaluations: u64::MAX,
+            accepted_steps: u64::MAX,
+            rejected_steps: u64::MAX,
+            located_crossings: u64::MAX,
+        };
+        for adaptive in [false, true] {
+            let settings = SolverSettings {
+                h_max: 1e-5,
+                adaptive,
+                tolerance: 1e-6,
+                h_max_adaptive: 1e-5,
+                locate: false,
+                max_evaluations: 100_000,
+            };
+            let mut integrator = Integrator {
+                h_next: 0.0,
+                stats: full,
+            };
+            let mut y = [1.0, 0.0];
+            integrator
+                .advance(&Stiff, &mut y, 1e-3, &settings, |_, _| {})
+                .expect("a short span");
+            assert!(
+                integrator.stats.rhs_evaluations < 100_000,
+                "{:?}",
+                integrator.stats
+            );
         }
     }
 
