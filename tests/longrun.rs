@@ -40,36 +40,61 @@ use combining_gear::gear::GearVar as V;
 use combining_gear::variables::VarType;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::f64::consts::TAU;
-use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicI64, AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 // ---------------------------------------------------------------------------------------
 // A counting allocator
 // ---------------------------------------------------------------------------------------
 
-/// The system allocator, counting live bytes and allocations.
+/// The system allocator, counting live bytes of the process, and live bytes and
+/// allocations of the one thread that drives the FMU (the test harness's own thread
+/// allocates now and then, e.g. for its "running for over 60 seconds" note).
 struct Counting;
 
 static LIVE: AtomicI64 = AtomicI64::new(0);
+static OWNER: AtomicUsize = AtomicUsize::new(0);
+static OWNED_LIVE: AtomicI64 = AtomicI64::new(0);
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
 
-// SAFETY: every method forwards to `System` with the same arguments and only updates two
-// atomic counters besides, so the GlobalAlloc contract is System's.
+/// Whether the calling thread is the one measured.
+fn owned() -> bool {
+    // SAFETY: pthread_self has no preconditions and does not allocate.
+    let me = unsafe { libc::pthread_self() } as usize;
+    me == OWNER.load(Ordering::Relaxed)
+}
+
+/// Measure the calling thread from now on.
+fn own() {
+    // SAFETY: as above.
+    OWNER.store(unsafe { libc::pthread_self() } as usize, Ordering::Relaxed);
+}
+
+fn count(bytes: i64, allocation: bool) {
+    LIVE.fetch_add(bytes, Ordering::Relaxed);
+    if owned() {
+        OWNED_LIVE.fetch_add(bytes, Ordering::Relaxed);
+        if allocation {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+// SAFETY: every method forwards to `System` with the same arguments and only updates atomic
+// counters besides, so the GlobalAlloc contract is System's.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
+        count(layout.size() as i64, true);
         // SAFETY: forwarded unchanged.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        LIVE.fetch_sub(layout.size() as i64, Ordering::Relaxed);
+        count(-(layout.size() as i64), false);
         // SAFETY: forwarded unchanged.
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        LIVE.fetch_add(new_size as i64 - layout.size() as i64, Ordering::Relaxed);
+        count(new_size as i64 - layout.size() as i64, true);
         // SAFETY: forwarded unchanged.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -143,9 +168,13 @@ fn drive(f: &Fmu, h: f64, r: f64, mut t: f64, done: u64, n: u64, full: bool) -> 
         seconds: 0.0,
     };
     let mut values = vec![0.0f64; vrs.len()];
+    own();
     let t0 = Instant::now();
     for k in done + 1..=n {
-        let (a0, l0) = (ALLOCS.load(Ordering::Relaxed), LIVE.load(Ordering::Relaxed));
+        let (a0, l0) = (
+            ALLOCS.load(Ordering::Relaxed),
+            OWNED_LIVE.load(Ordering::Relaxed),
+        );
         // SAFETY: live component, plain values.
         let s = unsafe { combining_gear::fmi2::fmi2DoStep(f.c(), t, h, fmi2False) };
         rec.step_allocs += ALLOCS.load(Ordering::Relaxed) - a0;
@@ -154,7 +183,7 @@ fn drive(f: &Fmu, h: f64, r: f64, mut t: f64, done: u64, n: u64, full: bool) -> 
         let s2 = unsafe {
             combining_gear::fmi2::fmi2GetReal(f.c(), phase_vr.as_ptr(), 1, phase.as_mut_ptr())
         };
-        rec.fmu_growth += LIVE.load(Ordering::Relaxed) - l0;
+        rec.fmu_growth += OWNED_LIVE.load(Ordering::Relaxed) - l0;
         assert_eq!(s, OK, "period {k}: {:#?}", f.log());
         assert_eq!(s2, OK);
         let p = phase[0];
@@ -182,7 +211,7 @@ fn drive(f: &Fmu, h: f64, r: f64, mut t: f64, done: u64, n: u64, full: bool) -> 
         let in_mid = full && k + WINDOW as u64 > n / 2 && k <= n / 2;
         let in_end = k + WINDOW as u64 > n;
         if in_mid || in_end {
-            let l0 = LIVE.load(Ordering::Relaxed);
+            let l0 = OWNED_LIVE.load(Ordering::Relaxed);
             // SAFETY: `values` holds one element per value reference.
             let s = unsafe {
                 combining_gear::fmi2::fmi2GetReal(
@@ -192,7 +221,7 @@ fn drive(f: &Fmu, h: f64, r: f64, mut t: f64, done: u64, n: u64, full: bool) -> 
                     values.as_mut_ptr(),
                 )
             };
-            rec.fmu_growth += LIVE.load(Ordering::Relaxed) - l0;
+            rec.fmu_growth += OWNED_LIVE.load(Ordering::Relaxed) - l0;
             assert_eq!(s, OK);
             let row = if in_mid {
                 &mut rec.mid_window[(k + WINDOW as u64 - 1 - n / 2) as usize]
