@@ -162,26 +162,35 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     /// reference trajectory is not touched.
     pub fn seed_perturbation(&mut self, method: Option<LyapunovMethod>, d0: f64) {
         self.z[N..].fill(0.0);
-        let p = if method.is_some() { Self::P } else { 0 };
+        self.lyapunov_sum = 0.0;
+        self.lyapunov_time = 0.0;
+        let Some(method) = method else {
+            return;
+        };
+        let p = Self::P;
         let mut v: Vec<f64> = (0..p).map(|i| 1.0 + 0.1 * i as f64).collect();
         if p >= 2 {
             // Alternate signs in the last pair too, so no two components are alike.
             v[p - 1] = -v[p - 1];
         }
-        let norm = v
-            .iter()
-            .map(|x| x * x)
-            .sum::<f64>()
-            .sqrt()
-            .max(f64::MIN_POSITIVE);
-        for i in 0..p {
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for (i, vi) in v.iter().enumerate() {
             self.z[N + i] = match method {
-                Some(LyapunovMethod::TwoTrajectory) => self.z[i] + d0 * v[i] / norm,
-                _ => v[i] / norm,
+                LyapunovMethod::TwoTrajectory => self.z[i] + d0 * vi / norm,
+                LyapunovMethod::Variational => vi / norm,
             };
         }
-        self.lyapunov_sum = 0.0;
-        self.lyapunov_time = 0.0;
+    }
+
+    /// Sets the tunable `lyapunov` code of `numerics` to `value`. During a run (`running`),
+    /// switched on or to the other method the estimate restarts from the current state (the
+    /// reference trajectory goes on untouched); switched off, the sums keep their values.
+    pub fn set_lyapunov(&mut self, numerics: &mut Numerics, value: i32, running: bool) {
+        let method = LyapunovMethod::from_code(value);
+        if running && value != numerics.lyapunov && method.is_some() {
+            self.seed_perturbation(method, numerics.d0);
+        }
+        numerics.lyapunov = value;
     }
 
     /// A recorder output: with the recorder's outputs numbered from `base`, `columns`

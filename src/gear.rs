@@ -2,7 +2,7 @@
 //! variable table [`GEAR_VARIABLES`].
 #![forbid(unsafe_code)]
 
-use crate::engine::{Dynamics, Engine, LyapunovMethod, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
+use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
 use crate::model::{
     integral, state, Excitation, GearParameters, IntegralSystem, Loads, PairSystem, ReducedGear,
     TangentSystem, NA, NY,
@@ -479,16 +479,9 @@ impl Slave for GearSlave {
                 }
             }
             Some(StepsPerPeriod) => self.numerics.steps_per_period = value,
-            Some(Lyapunov) => {
-                // Tunable: switched on or to the other method during the run, the estimate
-                // restarts from the current state (the reference trajectory goes on
-                // untouched); switched off, the sums keep their values.
-                let method = LyapunovMethod::from_code(value);
-                if self.initialized && value != self.numerics.lyapunov && method.is_some() {
-                    self.engine.seed_perturbation(method, self.numerics.d0);
-                }
-                self.numerics.lyapunov = value
-            }
+            Some(Lyapunov) => self
+                .engine
+                .set_lyapunov(&mut self.numerics, value, self.initialized),
             _ => return,
         }
         self.after_set();

@@ -3,9 +3,7 @@
 //! validated against a model with known answers. Time unit: the inverse natural frequency.
 #![forbid(unsafe_code)]
 
-use crate::engine::{
-    Dynamics, Engine, LyapunovMethod, NoIntegrals, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH,
-};
+use crate::engine::{Dynamics, Engine, NoIntegrals, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
 use crate::model::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 use crate::slave::{Reader, Slave, SlaveError, Writer};
 use crate::variable_table;
@@ -239,14 +237,8 @@ impl Slave for SpurSlave {
         match SpurVar::from_vr(vr) {
             Some(SpurVar::StepsPerPeriod) => self.numerics.steps_per_period = value,
             Some(SpurVar::Lyapunov) => {
-                // Tunable: switched on or to the other method during the run, the estimate
-                // restarts from the current state (the reference trajectory goes on
-                // untouched); switched off, the sums keep their values.
-                let method = LyapunovMethod::from_code(value);
-                if self.initialized && value != self.numerics.lyapunov && method.is_some() {
-                    self.engine.seed_perturbation(method, self.numerics.d0);
-                }
-                self.numerics.lyapunov = value
+                self.engine
+                    .set_lyapunov(&mut self.numerics, value, self.initialized)
             }
             _ => return,
         }
