@@ -2,17 +2,22 @@
 //! writes the committed copy under `modelDescription/`, and zips the FMU.
 //!
 //! ```text
-//! cargo run --release --bin package -- [--check] [--lib PATH] [--out DIR]
+//! cargo run --release --bin package -- [--check] [--lib PATH] [--win64-lib PATH] [--out DIR]
 //! ```
 //!
 //! - `--check`: only compare each rendering with the committed file; exit 1 with a summary
 //!   of the differences if any differs (nothing is written).
 //! - `--lib PATH`: the shared library to package (default
 //!   `<target>/release/libcombining_gear.so`; build it with `cargo build --release --lib`).
+//! - `--win64-lib PATH`: the same library cross-built for 64-bit Windows
+//!   (`<target>/x86_64-pc-windows-gnu/release/combining_gear.dll`; `./scripts/package` builds
+//!   and passes it when the cross toolchain of `./scripts/setup-cross` is present); without
+//!   it the FMUs hold the Linux binary only.
 //! - `--out DIR`: where the `.fmu` files go (default `<target>/fmu`).
 //!
 //! Each `<Identifier>.fmu` holds exactly `modelDescription.xml`,
-//! `binaries/linux64/<Identifier>.so`, `documentation/index.html` and
+//! `binaries/linux64/<Identifier>.so`, with `--win64-lib` also
+//! `binaries/win64/<Identifier>.dll`, `documentation/index.html` and
 //! `documentation/model.md` (the account of the model, [`MODEL_DOCUMENT`]). The archive is
 //! deterministic (fixed timestamps and permissions, fixed order), so packaging the same
 //! inputs twice gives identical bytes.
@@ -35,17 +40,21 @@ type Failure = Box<dyn Error>;
 /// differences from the paper), shipped in every FMU as `documentation/model.md`.
 const MODEL_DOCUMENT: &str = include_str!("../../modelDescription/documentation/model.md");
 
-const USAGE: &str = "usage: package [--check] [--lib PATH] [--out DIR]
+const USAGE: &str = "usage: package [--check] [--lib PATH] [--win64-lib PATH] [--out DIR]
 
-  --check      compare the rendered modelDescription.xml of every model with the
-               committed file and exit 1 if any differs; write nothing
-  --lib PATH   shared library to package (default <target>/release/libcombining_gear.so)
-  --out DIR    directory for the .fmu files (default <target>/fmu)";
+  --check           compare the rendered modelDescription.xml of every model with the
+                    committed file and exit 1 if any differs; write nothing
+  --lib PATH        shared library to package as binaries/linux64 (default
+                    <target>/release/libcombining_gear.so)
+  --win64-lib PATH  the library built for x86_64-pc-windows-gnu, packaged as
+                    binaries/win64 (default: none, the FMUs hold linux64 only)
+  --out DIR         directory for the .fmu files (default <target>/fmu)";
 
 /// Command-line options.
 struct Options {
     check: bool,
     lib: PathBuf,
+    win64_lib: Option<PathBuf>,
     out: PathBuf,
 }
 
@@ -73,6 +82,7 @@ fn parse_args() -> Result<Option<Options>, Failure> {
     let mut options = Options {
         check: false,
         lib: target_dir().join("release").join("libcombining_gear.so"),
+        win64_lib: None,
         out: target_dir().join("fmu"),
     };
     let mut args = std::env::args_os().skip(1);
@@ -85,6 +95,7 @@ fn parse_args() -> Result<Option<Options>, Failure> {
         match arg.to_str() {
             Some("--check") => options.check = true,
             Some("--lib") => options.lib = value("--lib")?,
+            Some("--win64-lib") => options.win64_lib = Some(value("--win64-lib")?),
             Some("--out") => options.out = value("--out")?,
             Some("-h" | "--help") => {
                 println!("{USAGE}");
@@ -177,6 +188,25 @@ fn package(options: &Options) -> Result<(), Failure> {
             options.lib.display()
         )
     })?;
+    let mut binaries = vec![Binary {
+        platform: "linux64",
+        extension: "so",
+        bytes: library,
+    }];
+    if let Some(path) = &options.win64_lib {
+        let bytes = std::fs::read(path).map_err(|e| {
+            format!(
+                "cannot read the Windows library {} ({e}); build it with `cargo build \
+                 --release --lib --target x86_64-pc-windows-gnu`",
+                path.display()
+            )
+        })?;
+        binaries.push(Binary {
+            platform: "win64",
+            extension: "dll",
+            bytes,
+        });
+    }
     std::fs::create_dir_all(&options.out)
         .map_err(|e| format!("cannot create {} ({e})", options.out.display()))?;
     for info in MODELS.iter().map(|m| m.info) {
@@ -186,8 +216,8 @@ fn package(options: &Options) -> Result<(), Failure> {
         write_if_changed(&path, xml.as_bytes())?;
         println!("{}", path.display());
 
-        let html = documentation(info);
-        let fmu = zip_fmu(info, &xml, &library, &html)?;
+        let html = documentation(info, &binaries);
+        let fmu = zip_fmu(info, &xml, &binaries, &html)?;
         let fmu_path = options.out.join(format!("{}.fmu", info.identifier));
         write_if_changed(&fmu_path, &fmu)?;
         println!("{}", fmu_path.display());
@@ -208,25 +238,51 @@ fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
     Ok(())
 }
 
+/// One platform's build of the library, as packaged under `binaries/<platform>/`.
+struct Binary {
+    /// The FMI platform folder name (`linux64`, `win64`).
+    platform: &'static str,
+    /// The shared library's file extension on that platform, without the dot.
+    extension: &'static str,
+    bytes: Vec<u8>,
+}
+
+impl Binary {
+    /// The path of the binary inside the FMU of model `identifier`.
+    fn entry(&self, identifier: &str) -> String {
+        format!("binaries/{}/{identifier}.{}", self.platform, self.extension)
+    }
+}
+
 /// The `.fmu` archive of one model, byte-for-byte reproducible.
-fn zip_fmu(info: &ModelInfo, xml: &str, library: &[u8], html: &str) -> Result<Vec<u8>, Failure> {
+fn zip_fmu(
+    info: &ModelInfo,
+    xml: &str,
+    binaries: &[Binary],
+    html: &str,
+) -> Result<Vec<u8>, Failure> {
     let options = SimpleFileOptions::default()
         .compression_method(CompressionMethod::Deflated)
         .compression_level(Some(9))
         .last_modified_time(DateTime::default())
         .unix_permissions(0o644);
-    let entries: [(String, &[u8]); 4] = [
-        ("modelDescription.xml".to_owned(), xml.as_bytes()),
-        (format!("binaries/linux64/{}.so", info.identifier), library),
-        ("documentation/index.html".to_owned(), html.as_bytes()),
-        (
-            "documentation/model.md".to_owned(),
-            MODEL_DOCUMENT.as_bytes(),
-        ),
-    ];
+    let mut entries: Vec<(String, &[u8])> =
+        vec![("modelDescription.xml".to_owned(), xml.as_bytes())];
+    for binary in binaries {
+        entries.push((binary.entry(info.identifier), &binary.bytes));
+    }
+    entries.push(("documentation/index.html".to_owned(), html.as_bytes()));
+    entries.push((
+        "documentation/model.md".to_owned(),
+        MODEL_DOCUMENT.as_bytes(),
+    ));
     let mut zip = ZipWriter::new(std::io::Cursor::new(Vec::new()));
     for (name, bytes) in entries {
-        let permissions = if name.ends_with(".so") { 0o755 } else { 0o644 };
+        let permissions = if name.starts_with("binaries/") {
+            0o755
+        } else {
+            0o644
+        };
         zip.start_file(name.as_str(), options.unix_permissions(permissions))?;
         zip.write_all(bytes)?;
     }
@@ -326,20 +382,26 @@ white-space:pre-wrap}h2{margin-top:2rem;border-bottom:1px solid #ddd}";
 
 /// The self-contained `documentation/index.html` of one model: what it is, the equations
 /// in brief (where written for the model), the variables and the units.
-fn documentation(info: &ModelInfo) -> String {
+fn documentation(info: &ModelInfo, binaries: &[Binary]) -> String {
     let (start, stop, step) = info.default_experiment;
+    let platforms: Vec<String> = binaries
+        .iter()
+        .map(|b| format!("<code>{}</code>", esc(&b.entry(info.identifier))))
+        .collect();
     let mut h = String::new();
     let _ = write!(
         h,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
          <title>{id} — FMI 2.0 Co-Simulation FMU</title>\n<style>{STYLE}</style>\n</head>\n<body>\n\
          <h1>{id}</h1>\n<p>{desc}.</p>\n<table>\n\
-         <tr><th>Standard</th><td>FMI 2.0, Co-Simulation, binary <code>binaries/linux64/{id}.so</code></td></tr>\n\
+         <tr><th>Standard</th><td>FMI 2.0, Co-Simulation, {binary} {platforms}</td></tr>\n\
          <tr><th>GUID</th><td><code>{guid}</code></td></tr>\n\
          <tr><th>Default experiment</th><td>start {start} s, stop {stop} s, communication step {step} s</td></tr>\n\
          <tr><th>Variables</th><td>{n} (see <a href=\"#variables\">the table</a>)</td></tr>\n\
          </table>\n",
         id = esc(info.identifier),
+        binary = if binaries.len() == 1 { "binary" } else { "binaries" },
+        platforms = platforms.join(", "),
         desc = esc(info.description.trim_end_matches('.')),
         guid = esc(&info.guid()),
         start = num(start),

@@ -31,17 +31,25 @@ pub struct SpurGearPair {
 
 // The defaults are the start values of the variable table: see `crate::spur`.
 
+/// cos φ by the crate's own polynomial, not the C library's `cos`: the library differs
+/// between platforms in the last bits (glibc on Linux, msvcrt on Windows), and so would the
+/// trajectory; this gives the same bits on every platform.
+#[inline]
+fn cos(phi: f64) -> f64 {
+    super::trig::sin_cos(phi).1
+}
+
 impl SpurGearPair {
     /// Acceleration for given stiffness slope handling.
     #[inline]
     fn stiffness(&self, phi: f64) -> f64 {
-        1.0 + self.alpha * phi.cos()
+        1.0 + self.alpha * cos(phi)
     }
 
     /// x″ at (x, x′, φ).
     #[inline]
     pub fn acceleration(&self, x: f64, v: f64, phi: f64) -> f64 {
-        let c = phi.cos();
+        let c = cos(phi);
         self.fm + self.fa * self.omega * self.omega * c
             - 2.0 * self.zeta * v
             - (1.0 + self.alpha * c) * dead_zone(x, 1.0)
