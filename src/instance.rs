@@ -551,6 +551,7 @@ impl Instance {
     /// `fmi2ExitInitializationMode`: builds the initial state from the start values.
     pub fn exit_initialization_mode(&mut self) -> FmuResult<()> {
         let mut trial = self.slave.boxed_clone();
+        trial.set_start_time(self.start_time);
         trial
             .initialize()
             .map_err(|e| FmuError::Argument(format!("fmi2ExitInitializationMode: {e}")))?;

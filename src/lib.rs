@@ -10,6 +10,7 @@
 //!   variables, one row each (value references, names, units, starts, accessors);
 //! - [`engine`]: the trajectory engine the slaves share (companion, Lyapunov sums, recorder);
 //! - [`gear`], [`spur`]: the models' slaves, each behind its variable table;
+//! - [`partners`]: the drivetrain partners Motor, Load and Shaft, each behind its table;
 //! - [`models`]: the registry of the models (description and constructor);
 //! - [`slave`]: the co-simulation slave interface and the state payload codec;
 //! - [`instance`]: the FMI state machine, validation and state serialisation, in safe Rust;
@@ -29,6 +30,7 @@ pub mod gear;
 pub mod instance;
 pub mod model;
 pub mod models;
+pub mod partners;
 pub mod simd;
 pub mod slave;
 pub mod solver;

@@ -33,6 +33,24 @@ pub static MODELS: &[ModelEntry] = &[
         description_path: "modelDescription/SpurGearPair/modelDescription.xml",
         equations: None,
     },
+    ModelEntry {
+        info: &crate::partners::motor::MOTOR_INFO,
+        new: || Box::new(crate::partners::motor::MotorSlave::new()),
+        description_path: "modelDescription/Motor/modelDescription.xml",
+        equations: Some(include_str!("doc/Motor-equations.html")),
+    },
+    ModelEntry {
+        info: &crate::partners::load::LOAD_INFO,
+        new: || Box::new(crate::partners::load::LoadSlave::new()),
+        description_path: "modelDescription/Load/modelDescription.xml",
+        equations: Some(include_str!("doc/Load-equations.html")),
+    },
+    ModelEntry {
+        info: &crate::partners::shaft::SHAFT_INFO,
+        new: || Box::new(crate::partners::shaft::ShaftSlave::new()),
+        description_path: "modelDescription/Shaft/modelDescription.xml",
+        equations: Some(include_str!("doc/Shaft-equations.html")),
+    },
 ];
 
 /// The model whose instantiation token is `guid`.

@@ -51,6 +51,10 @@ pub trait Slave: Send {
     fn check_set(&self, _vr: u32, _value: f64) -> Result<(), String> {
         Ok(())
     }
+    /// The experiment's start time `[s]` (from `fmi2SetupExperiment`), told just before
+    /// [`Slave::initialize`], for a model whose equations depend on absolute time (a
+    /// set-point schedule). By default ignored.
+    fn set_start_time(&mut self, _start_time: f64) {}
     /// Checks the parameters together and builds the initial state from the start values.
     fn initialize(&mut self) -> Result<(), SlaveError>;
     /// Checks, before any work, that a step of `h` seconds (positive and finite) is one

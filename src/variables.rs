@@ -288,7 +288,47 @@ pub const UNITS: &[Unit] = &[
         rad: 1,
         display: Some(("rpm", 9.549_296_585_513_721)),
     },
+    Unit {
+        name: "N.m/rad",
+        kg: 1,
+        m: 2,
+        s: -2,
+        rad: -1,
+        display: None,
+    },
+    Unit {
+        name: "N.m.s/rad",
+        kg: 1,
+        m: 2,
+        s: -1,
+        rad: -1,
+        display: None,
+    },
+    Unit {
+        name: "N.m.s2/rad2",
+        kg: 1,
+        m: 2,
+        s: 0,
+        rad: -2,
+        display: None,
+    },
 ];
+
+/// The recorder of a model that records nothing: `recorder |_s| NoRecorder, @ 1001, names
+/// NO_RECORDER_NAMES, descriptions [""];` closes a [`model_table!`] without recorder
+/// outputs.
+#[derive(Debug, Clone, Copy)]
+pub struct NoRecorder;
+
+impl NoRecorder {
+    /// No recorded value for any reference.
+    pub fn recorded(&self, _vr: u32, _base: u32, _columns: usize) -> Option<f64> {
+        None
+    }
+}
+
+/// The recorder names of [`NoRecorder`]: one column of no samples.
+pub const NO_RECORDER_NAMES: [[&str; 0]; 1] = [[]];
 
 /// Everything the model description says of one model besides its variables.
 #[derive(Debug, Clone, Copy, PartialEq)]

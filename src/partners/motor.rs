@@ -1,0 +1,371 @@
+//! The Motor slave: a speed-controlled drive for one shaft of the drivetrain. Input `w`
+//! [rad/s], the speed of the shaft end it drives; output `T` [N·m], the drive torque on it.
+//! The motor has no inertia of its own (the rotor's belongs to the shaft or pinion it
+//! drives).
+//!
+//! Speed set-point, a ramp (the run-up):
+//!
+//! ```text
+//! w_ref(t) = w_start                                               t ≤ t_ramp_start
+//!          = w_start + (w_end − w_start)(t − t_ramp_start)/(t_ramp_end − t_ramp_start)
+//!          = w_end                                                 t ≥ t_ramp_end
+//! ```
+//!
+//! PI speed controller with a first-order torque lag and a torque limit:
+//!
+//! ```text
+//! e = w_ref − w,   u = Kp e + I,   I′ = Ki e   (held while u is beyond ±T_max and e drives
+//!                                               it further: no wind-up)
+//! T′ = (clip(u, −T_max, T_max) − T)/T_lag
+//! ```
+//!
+//! The start value of `T` is the torque at the start time, and the integral part `I` starts
+//! there too, so a drive started at its balanced torque with w = w_start starts in
+//! equilibrium. Within a communication step the input is held and the two states are
+//! integrated with the classical Runge–Kutta method in equal substeps of at most T_lag/8.
+#![forbid(unsafe_code)]
+
+use super::{rk4, substeps};
+use crate::model_table;
+use crate::slave::{Reader, Slave, SlaveError, Writer};
+use crate::variables::{
+    real_input, real_output, real_param, Bound, ModelInfo, NoRecorder, Range, Variability::Fixed,
+    Variable, NO_RECORDER_NAMES,
+};
+
+const SPEED: Range = Range::closed(-1e6, 1e6);
+
+model_table! {
+    /// Value references of Motor.
+    enum MotorVar for MotorSlave, snapshot ();
+    @ 1 {
+        WStart = real_param("w_start", 1088.68, Some("rad/s"), Fixed, SPEED, "Speed set-point before the ramp"),
+            field |s| s.w_start;
+        WEnd = real_param("w_end", 1507.40, Some("rad/s"), Fixed, SPEED, "Speed set-point after the ramp"),
+            field |s| s.w_end;
+        TRampStart = real_param("t_ramp_start", 0.05, Some("s"), Fixed, Range::NON_NEGATIVE, "Start of the set-point ramp"),
+            field |s| s.t_ramp_start;
+        TRampEnd = real_param("t_ramp_end", 2.05, Some("s"), Fixed, Range::NON_NEGATIVE, "End of the set-point ramp (>= t_ramp_start)"),
+            field |s| s.t_ramp_end;
+        Kp = real_param("Kp", 2.0, Some("N.m.s/rad"), Fixed, Range::NON_NEGATIVE, "Proportional gain of the speed controller"),
+            field |s| s.kp;
+        Ki = real_param("Ki", 40.0, Some("N.m/rad"), Fixed, Range::NON_NEGATIVE, "Integral gain of the speed controller"),
+            field |s| s.ki;
+        TLag = real_param("T_lag", 2e-3, Some("s"), Fixed, Range::POSITIVE, "Time constant of the first-order torque lag"),
+            field |s| s.t_lag;
+        TMax = real_param("T_max", 1000.0, Some("N.m"), Fixed, Range { min: Bound::Exclusive(0.0), max: Bound::Inclusive(1e9) }, "Torque limit |T| <= T_max"),
+            field |s| s.t_max;
+    }
+    @ 20 {
+        W = real_input("w", 1088.68, Some("rad/s"), "Speed of the driven shaft end"),
+            field |s| s.w;
+    }
+    @ 30 {
+        T = real_output("T", Some(400.0), Some("N.m"), "Drive torque on the shaft; its start value is the torque at the start time"),
+            get |s| s.y[1], field |s| s.start_torque;
+        WRef = real_output("w_ref", None, Some("rad/s"), "Speed set-point at the current time"),
+            get |s| s.set_point(s.t);
+        I = real_output("I", None, Some("N.m"), "Integral part of the PI controller"),
+            get |s| s.y[0];
+    }
+    state |s| s.t;
+    state |s| s.y[0];
+    state |s| s.y[1];
+    state |s| s.initialized;
+    recorder |_s| NoRecorder, @ 1001, names NO_RECORDER_NAMES, descriptions [""];
+}
+
+/// Every Motor variable, in ascending value references.
+pub static MOTOR_VARIABLES: &[Variable] = &ALL_VARIABLES;
+
+/// The Motor model description.
+pub static MOTOR_INFO: ModelInfo = ModelInfo {
+    identifier: "Motor",
+    description: "Speed-controlled motor: PI speed controller (no wind-up) on a set-point ramp, first-order torque lag, torque limit; input shaft speed w, output drive torque T; drivetrain partner of CombiningGear",
+    variables: MOTOR_VARIABLES,
+    default_experiment: (0.0, 0.1, 1e-3),
+};
+
+/// The Motor slave.
+#[derive(Debug, Clone)]
+pub struct MotorSlave {
+    w_start: f64,
+    w_end: f64,
+    t_ramp_start: f64,
+    t_ramp_end: f64,
+    kp: f64,
+    ki: f64,
+    t_lag: f64,
+    t_max: f64,
+    w: f64,
+    start_torque: f64,
+    start_time: f64,
+    /// Time `[s]`.
+    t: f64,
+    /// State: the integral part I and the torque T `[N·m]`.
+    y: [f64; 2],
+    initialized: bool,
+}
+
+impl Default for MotorSlave {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl MotorSlave {
+    /// A slave with the start values of the table.
+    pub fn new() -> Self {
+        let mut s = Self {
+            w_start: 0.0,
+            w_end: 0.0,
+            t_ramp_start: 0.0,
+            t_ramp_end: 0.0,
+            kp: 0.0,
+            ki: 0.0,
+            t_lag: 1.0,
+            t_max: 1.0,
+            w: 0.0,
+            start_torque: 0.0,
+            start_time: 0.0,
+            t: 0.0,
+            y: [0.0; 2],
+            initialized: false,
+        };
+        MotorVar::apply_starts(&mut s);
+        s.start_state();
+        s
+    }
+
+    fn start_state(&mut self) {
+        self.t = self.start_time;
+        self.y = [self.start_torque, self.start_torque];
+    }
+
+    /// w_ref(t) `[rad/s]`.
+    pub fn set_point(&self, t: f64) -> f64 {
+        if t <= self.t_ramp_start {
+            self.w_start
+        } else if t >= self.t_ramp_end {
+            self.w_end
+        } else {
+            let f = (t - self.t_ramp_start) / (self.t_ramp_end - self.t_ramp_start);
+            self.w_start + (self.w_end - self.w_start) * f
+        }
+    }
+
+    /// (I′, T′) at time `t` for the state `y` = (I, T) and the held input.
+    fn rates(&self, t: f64, y: &[f64; 2]) -> [f64; 2] {
+        let e = self.set_point(t) - self.w;
+        let u = self.kp * e + y[0];
+        let limit = self.t_max;
+        let winding_up = (u > limit && e > 0.0) || (u < -limit && e < 0.0);
+        let di = if winding_up { 0.0 } else { self.ki * e };
+        [di, (u.clamp(-limit, limit) - y[1]) / self.t_lag]
+    }
+
+    fn step_count(&self, h: f64) -> Result<u64, String> {
+        substeps(h, self.t_lag / 8.0, "T_lag/8")
+    }
+}
+
+impl Slave for MotorSlave {
+    fn info(&self) -> &'static ModelInfo {
+        &MOTOR_INFO
+    }
+
+    fn get_real(&self, vr: u32) -> f64 {
+        MotorVar::read_real(self, vr)
+    }
+
+    fn get_integer(&self, vr: u32) -> i32 {
+        MotorVar::read_integer(self, vr)
+    }
+
+    fn get_boolean(&self, vr: u32) -> bool {
+        MotorVar::read_boolean(self, vr)
+    }
+
+    fn set_real(&mut self, vr: u32, value: f64) {
+        if MotorVar::write_real(self, vr, value) && !self.initialized {
+            self.start_state();
+        }
+    }
+
+    fn set_integer(&mut self, vr: u32, value: i32) {
+        MotorVar::write_integer(self, vr, value);
+    }
+
+    fn set_boolean(&mut self, vr: u32, value: bool) {
+        MotorVar::write_boolean(self, vr, value);
+    }
+
+    fn set_start_time(&mut self, start_time: f64) {
+        self.start_time = start_time;
+    }
+
+    fn initialize(&mut self) -> Result<(), SlaveError> {
+        if self.t_ramp_end < self.t_ramp_start {
+            return Err(SlaveError::Inconsistent(format!(
+                "t_ramp_end = {} is before t_ramp_start = {}",
+                self.t_ramp_end, self.t_ramp_start
+            )));
+        }
+        self.start_state();
+        self.initialized = true;
+        Ok(())
+    }
+
+    fn check_step(&self, h: f64) -> Result<(), String> {
+        self.step_count(h).map(|_| ())
+    }
+
+    fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
+        let n = self
+            .step_count(h)
+            .map_err(|detail| SlaveError::Diverged { detail })?;
+        let hs = h / n as f64;
+        let t0 = self.t;
+        let mut y = self.y;
+        for k in 0..n {
+            y = rk4(|t, y| self.rates(t, y), t0 + k as f64 * hs, &y, hs);
+        }
+        if !(y[0].is_finite() && y[1].is_finite()) {
+            return Err(SlaveError::Diverged {
+                detail: format!(
+                    "the controller state I = {}, T = {} is not finite",
+                    y[0], y[1]
+                ),
+            });
+        }
+        self.y = y;
+        self.t = t0 + h;
+        Ok(())
+    }
+
+    fn encode(&self, out: &mut Vec<u8>) {
+        let mut w = Writer::new(out);
+        MotorVar::encode_fields(self, &mut w);
+        w.f64(self.start_time);
+    }
+
+    fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError> {
+        let mut r = Reader::new(bytes);
+        let mut s = self.clone();
+        MotorVar::decode_fields(&mut s, &mut r)?;
+        s.start_time = r.f64()?;
+        r.finish()?;
+        MotorVar::check_fields(&s)?;
+        if !(s.t.is_finite() && s.start_time.is_finite()) {
+            return Err(SlaveError::Decode("non-finite motor time".into()));
+        }
+        *self = s;
+        Ok(())
+    }
+
+    fn fresh(&self) -> Box<dyn Slave> {
+        Box::new(Self::new())
+    }
+
+    fn boxed_clone(&self) -> Box<dyn Slave> {
+        Box::new(self.clone())
+    }
+
+    fn initialized(&self) -> bool {
+        self.initialized
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn motor(settings: &[(MotorVar, f64)]) -> MotorSlave {
+        let mut s = MotorSlave::new();
+        for &(v, x) in settings {
+            s.set_real(v as u32, x);
+        }
+        s.initialize().expect("initialize");
+        s
+    }
+
+    #[test]
+    fn every_row_reads_its_type_and_has_a_field_exactly_when_settable() {
+        let s = MotorSlave::new();
+        for &v in MotorVar::ALL {
+            let var = v.variable();
+            assert_eq!(v.accessor_type(&s), var.ty, "{}", var.name);
+            assert_eq!(v.has_field(), var.settable(), "{}", var.name);
+        }
+    }
+
+    #[test]
+    fn open_loop_torque_follows_the_lagged_pi_command_exactly() {
+        // A shaft held at w below a constant set-point: e constant, u = Kp e + T0 + Ki e t, and
+        // the lag's answer to that ramp is
+        // T(t) = a + b t − b T_lag + (T0 − a + b T_lag) e^(−t/T_lag), a = Kp e + T0, b = Ki e.
+        let (w_ref, w, t0, kp, ki, lag) = (100.0, 90.0, 50.0, 2.0, 40.0, 2e-3);
+        let mut s = motor(&[
+            (MotorVar::WStart, w_ref),
+            (MotorVar::WEnd, w_ref),
+            (MotorVar::W, w),
+            (MotorVar::T, t0),
+            (MotorVar::Kp, kp),
+            (MotorVar::Ki, ki),
+            (MotorVar::TLag, lag),
+        ]);
+        let (e, h) = (w_ref - w, 1e-3);
+        let (a, b) = (kp * e + t0, ki * e);
+        let mut worst: f64 = 0.0;
+        for k in 1..=50 {
+            s.do_step(h).expect("step");
+            let t = k as f64 * h;
+            let want = a + b * t - b * lag + (t0 - a + b * lag) * (-t / lag).exp();
+            worst = worst.max((s.get_real(MotorVar::T as u32) - want).abs());
+            let i = s.get_real(MotorVar::I as u32);
+            assert!(
+                (i - (t0 + b * t)).abs() < 1e-9,
+                "I = {i} is the ramp {}",
+                t0 + b * t
+            );
+        }
+        println!("motor open loop: largest |T − analytic| = {worst:.3e} N·m");
+        // RK4 at T_lag/8: measured 1.6e-5 N·m of a 20 N·m transient.
+        assert!(worst < 5e-5, "largest |T − analytic| = {worst} N·m");
+    }
+
+    #[test]
+    fn a_torque_beyond_the_limit_saturates_without_windup() {
+        let mut s = motor(&[
+            (MotorVar::WStart, 100.0),
+            (MotorVar::WEnd, 200.0),
+            (MotorVar::TRampStart, 0.1),
+            (MotorVar::TRampEnd, 0.2),
+            (MotorVar::TMax, 500.0),
+            (MotorVar::T, 50.0),
+            (MotorVar::W, 100.0),
+        ]);
+        for _ in 0..50 {
+            s.do_step(1e-3).expect("step");
+        }
+        assert!((s.get_real(MotorVar::T as u32) - 50.0).abs() < 1e-12);
+        s.set_real(MotorVar::W as u32, 0.0);
+        for _ in 0..250 {
+            s.do_step(1e-3).expect("step");
+        }
+        assert_eq!(s.get_real(MotorVar::WRef as u32), 200.0);
+        assert!((s.get_real(MotorVar::T as u32) - 500.0).abs() < 5e-7);
+        s.set_real(MotorVar::W as u32, 210.0);
+        s.do_step(20e-3).expect("step");
+        assert!(s.get_real(MotorVar::T as u32) < 490.0);
+    }
+
+    #[test]
+    fn a_ramp_ending_before_it_starts_is_refused_by_name() {
+        let mut s = MotorSlave::new();
+        s.set_real(MotorVar::TRampStart as u32, 0.2);
+        s.set_real(MotorVar::TRampEnd as u32, 0.1);
+        let e = s.initialize().unwrap_err().to_string();
+        assert_eq!(e, "t_ramp_end = 0.1 is before t_ramp_start = 0.2");
+    }
+}
