@@ -333,7 +333,7 @@ mod tests {
     fn the_clamped_shaft_rings_at_its_natural_frequency_and_damping() {
         let ((wn, zeta), (wn0, zeta0)) = free_vibration(0.01, 2e4, 1.5);
         println!("clamped shaft: ωn {wn} rad/s (analytic {wn0}), ζ {zeta} (analytic {zeta0})");
-        assert!((wn0 - 1414.213_562_373_095).abs() < 1e-9);
+        assert!((wn0 - 1_414.213_562_373_095).abs() < 1e-9);
         // Measured: both to 1.3e-8 relative (RK4 at 63 substeps per period).
         assert!((wn / wn0 - 1.0).abs() < 1e-6, "ωn {wn} vs {wn0}");
         assert!((zeta / zeta0 - 1.0).abs() < 1e-5, "ζ {zeta} vs {zeta0}");

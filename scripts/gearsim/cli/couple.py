@@ -87,6 +87,13 @@ def _cmd_couple(a) -> int:
           f"{pb['dissipated']:.6g} J, W_exc = {pb['excitation_work']:.6g} J, residual "
           f"{pb['residual']:.3e} J ({pb['residual_per_input_work']:.2e} of W_in, "
           f"{pb['residual_per_dissipated_and_excitation']:.2e} of E_d + |W_exc|)")
+    print(f"gear couple: drivetrain balance: W_motor = {pb['motor_work']:.6g} J, shafts dE = "
+          f"{pb['shaft_delta_energy']:.6g} J, E_d = {pb['shaft_dissipated']:.6g} J, W_b = "
+          f"{pb['shaft_output_work']:.6g} J (residual {pb['shaft_residual']:.3e} J); "
+          f"shaft-pinion interface work {pb['interface_work']:.6g} J "
+          f"({pb['interface_work_per_motor_work']:.2e} of W_motor); drivetrain residual "
+          f"{pb['drivetrain_residual']:.3e} J ({pb['drivetrain_residual_per_motor_work']:.2e} "
+          "of W_motor)")
     if "fmpy_ssp" in summary:
         worst = max(v["max_rel_to_range"] for v in summary["fmpy_ssp"]["columns"].values())
         print(f"gear couple: fmpy.ssp vs harness: largest difference {worst:.3e} of a column's "

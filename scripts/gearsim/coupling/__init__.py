@@ -1,4 +1,2 @@
 """Co-simulation of the drivetrain: the master (:mod:`.master`), the SSP file
 (:mod:`.drivetrain`), the run-up run (:mod:`.couple`) and its analysis (:mod:`.runup`)."""
-
-from . import pythonfmu_exit  # noqa: F401  (releases pythonfmu binaries before exit)

@@ -29,10 +29,19 @@ energy                 mechanical energy of the transmission [J]
 dissipated_energy      energy dissipated by damping since t = 0 [J]
 excitation_work        work of the mesh excitation since t = 0 [J]
 w_ref1, w_ref2         the motors' speed set-points [rad/s]
+T_a1, T_a2             the motor torques the shafts were held at over the step [N·m]
+w_a1, w_a2             the shafts' drive-end (rotor) speeds [rad/s]
+theta_a1, theta_a2     the shafts' drive-end angles [rad]
+phi1, phi2             the shafts' twists [rad]
+shaft_energy1, …2      the shafts' stored energy ½ J_a w_a² + ½ k φ² [J]
+shaft_dissipated1, …2  energy dissipated in the shafts' dampers since t = 0 [J]
+shaft_work_b1, …2      work of the shafts on the pinions since t = 0, ∫ T_b w_b dt [J]
 =====================  ==========================================================================
 
 :func:`power_balance` checks the run against the energy balance of the transmission
-(:mod:`gearsim.plot.runup` plots it): Σ(T₁Δθ₁ + T₂Δθ₂) − ΣT_LΔθ₃ = ΔE + E_d − W_exc.
+(:mod:`gearsim.plot.runup` plots it): Σ(T₁Δθ₁ + T₂Δθ₂) − ΣT_LΔθ₃ = ΔE + E_d − W_exc, and of
+the whole drivetrain from the motors to the load with the shafts' stored and dissipated
+energy in it.
 """
 
 from __future__ import annotations
@@ -51,8 +60,8 @@ import numpy as np
 
 from .. import atomic
 from ..paths import DEFAULT_SSP, FMU_DIR, PACKAGE_SCRIPT, REPO_ROOT
-from .drivetrain import (COMPONENTS, GEAR_COLUMNS, HISTORY_COLUMNS, RunUp, gear_constants,
-                         read_ssp, write_ssp)
+from .drivetrain import (COMPONENTS, GEAR_COLUMNS, HISTORY_COLUMNS, SHAFT_COLUMNS, RunUp,
+                         gear_constants, read_ssp, write_ssp)
 from .master import CouplingError, Master, StepRejected
 from .runup import column
 
@@ -120,7 +129,13 @@ def _row(m: Master, h: float) -> list[float]:
             m.applied("gear", "T1"), m.applied("gear", "T2"),
             m.applied("gear", "TL"), g["theta1"], g["theta2"], g["theta3"], g["phase"],
             g["energy"], g["dissipated_energy"], g["excitation_work"],
-            v[("motor1", "w_ref")], v[("motor2", "w_ref")]]
+            v[("motor1", "w_ref")], v[("motor2", "w_ref")],
+            m.applied("shaft1", "T_a"), m.applied("shaft2", "T_a"),
+            *(v[src] for src in SHAFT_COLUMNS_IN_ORDER)]
+
+
+#: The (component, output) of each shaft column, in history order.
+SHAFT_COLUMNS_IN_ORDER = [SHAFT_COLUMNS[c] for c in HISTORY_COLUMNS if c in SHAFT_COLUMNS]
 
 
 def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
@@ -160,6 +175,8 @@ def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
     rows: list[list[float]] | _Spool = []
     started = _time.perf_counter()
     record = {"gear": list(GEAR_OUTPUTS), "motor1": ["w_ref"], "motor2": ["w_ref"]}
+    for comp, name in SHAFT_COLUMNS.values():
+        record.setdefault(comp, []).append(name)
     with Master(system, method=method, start_inputs=start_inputs, record=record,
                 parameters=parameters) as m:
         constants = {n: m.get("gear", n) for n in ("omega_n", "r1", "r3", "b")}
@@ -304,7 +321,19 @@ def power_balance(history: np.ndarray) -> dict:
     - ``input_work`` W_in = Σ (T₁ Δθ₁ + T₂ Δθ₂), ``load_work`` W_L = Σ T_L Δθ₃, exact for the
       torques held over each step;
     - ``delta_energy`` ΔE, ``dissipated`` E_d, ``excitation_work`` W_exc from the gear;
-    - ``residual`` W_in − W_L − ΔE − E_d + W_exc, also relative to W_in and to E_d + |W_exc|.
+    - ``residual`` W_in − W_L − ΔE − E_d + W_exc, also relative to W_in and to E_d + |W_exc|;
+
+    and of the whole drivetrain, from the motors through the shafts:
+
+    - ``motor_work`` W_m = Σ (T_a1 Δθ_a1 + T_a2 Δθ_a2), exact for the motor torques held over
+      each step; ``shaft_delta_energy`` ΔE_s, ``shaft_dissipated`` E_ds and
+      ``shaft_output_work`` W_b (∫ T_b w_b dt) from the shafts;
+    - ``shaft_residual`` W_m − W_b − ΔE_s − E_ds (the shafts' integration error);
+    - ``interface_work`` W_in − W_b: what the gear received beyond what the shafts gave, the
+      energy the explicit coupling of shaft and pinion creates (a co-simulation quantity: the
+      shaft applies T_b against the held w_b, the gear the held T_b along its own rotation);
+    - ``drivetrain_residual`` W_m + (W_in − W_b) − W_L − ΔE − E_d + W_exc − ΔE_s − E_ds, the
+      balance from the motors to the load, also relative to W_m (with ``interface_work``).
     """
     c = lambda n: column(history, n)  # noqa: E731
     d = lambda n: np.diff(c(n))  # noqa: E731
@@ -314,11 +343,26 @@ def power_balance(history: np.ndarray) -> dict:
     ed = float(c("dissipated_energy")[-1] - c("dissipated_energy")[0])
     wx = float(c("excitation_work")[-1] - c("excitation_work")[0])
     r = w_in - w_load - de - ed + wx
-    return {"input_work": w_in, "load_work": w_load, "delta_energy": de, "dissipated": ed,
-            "excitation_work": wx, "residual": r,
-            "residual_per_input_work": r / w_in if w_in else float("nan"),
-            "residual_per_dissipated_and_excitation": r / (ed + abs(wx)) if ed + abs(wx) else
-            float("nan")}
+    out = {"input_work": w_in, "load_work": w_load, "delta_energy": de, "dissipated": ed,
+           "excitation_work": wx, "residual": r,
+           "residual_per_input_work": r / w_in if w_in else float("nan"),
+           "residual_per_dissipated_and_excitation": r / (ed + abs(wx)) if ed + abs(wx) else
+           float("nan")}
+    span = lambda n: float(c(n)[-1] - c(n)[0])  # noqa: E731
+    w_m = float(sum(np.sum(c(f"T_a{k}")[1:] * d(f"theta_a{k}")) for k in (1, 2)))
+    des = span("shaft_energy1") + span("shaft_energy2")
+    eds = span("shaft_dissipated1") + span("shaft_dissipated2")
+    w_b = span("shaft_work_b1") + span("shaft_work_b2")
+    rs = w_m - w_b - des - eds
+    interface = w_in - w_b
+    rd = w_m + interface - w_load - de - ed + wx - des - eds
+    nan = float("nan")
+    out.update({"motor_work": w_m, "shaft_delta_energy": des, "shaft_dissipated": eds,
+                "shaft_output_work": w_b, "shaft_residual": rs, "interface_work": interface,
+                "interface_work_per_motor_work": interface / w_m if w_m else nan,
+                "drivetrain_residual": rd,
+                "drivetrain_residual_per_motor_work": rd / w_m if w_m else nan})
+    return out
 
 
 # ------------------------------------------------------------------------------------------------

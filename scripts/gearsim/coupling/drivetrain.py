@@ -1,19 +1,23 @@
-"""The coupled drivetrain: CombiningGear with a motor on each pinion and a load on the gear, as a
-System Structure and Parameterization (SSP 1.0) file.
+"""The coupled drivetrain: CombiningGear with a motor and a shaft on each pinion and a load on the
+gear, as a System Structure and Parameterization (SSP 1.0) file.
 
 Components, in this order (the order of the SSD, which the harness master's Gauss–Seidel
 sweep follows: the partners step first, the gear then integrates its step under the torques
-they computed for the step's end):
+they computed for the step's end), all native FMUs of this project's library:
 
-- ``motor1``, ``motor2``: ``Motor.fmu`` (``scripts/partners/motor.py``), speed-controlled drives;
-- ``load``: ``Load.fmu`` (``scripts/partners/load.py``), TL = T0 + c1 w + c2 w|w|;
+- ``motor1``, ``motor2``: ``Motor.fmu``, speed-controlled drives (PI on a set-point ramp,
+  torque lag and limit);
+- ``shaft1``, ``shaft2``: ``Shaft.fmu``, torsional spring-dampers from each motor's rotor
+  (the shaft's inertia ``J_a``) to its pinion;
+- ``load``: ``Load.fmu``, TL = T0 + c1 w + c2 w|w|;
 - ``gear``: ``CombiningGear.fmu`` in angle excitation (``excitation = 2``: the mesh phase follows
   the gear's rotation) with its energy accounting on (``energy_balance = true``).
 
-Connections (SI units): ``motor1.T → gear.T1``, ``motor2.T → gear.T2``, ``load.TL → gear.TL``
-[N·m]; ``gear.w1 → motor1.w``, ``gear.w2 → motor2.w``, ``gear.w3 → load.w`` [rad/s]. The gear's
-other outputs that the harness records are declared as unconnected output connectors, so that
-any SSP tool (fmpy's ``simulate_ssp`` too) records them.
+Connections (SI units): ``motor1.T → shaft1.T_a``, ``shaft1.T_b → gear.T1`` (and the same for
+2), ``load.TL → gear.TL`` [N·m]; ``shaft1.w_a → motor1.w``, ``gear.w1 → shaft1.w_b``,
+``gear.w3 → load.w`` [rad/s]. The gear's and the shafts' other outputs that the harness
+records are declared as unconnected output connectors, so that any SSP tool (fmpy's
+``simulate_ssp`` too) records them.
 
 The file (``write_ssp``): ``SystemStructure.ssd`` with the connections, the units, a default
 experiment and one system-level parameter binding whose values use hierarchical names
@@ -59,37 +63,55 @@ NS = {
 COMPONENTS: dict[str, str] = {
     "motor1": "Motor",
     "motor2": "Motor",
+    "shaft1": "Shaft",
+    "shaft2": "Shaft",
     "load": "Load",
     "gear": "CombiningGear",
 }
 
 #: (start component, start connector, end component, end connector).
 CONNECTIONS: tuple[tuple[str, str, str, str], ...] = (
-    ("motor1", "T", "gear", "T1"),
-    ("motor2", "T", "gear", "T2"),
+    ("motor1", "T", "shaft1", "T_a"),
+    ("motor2", "T", "shaft2", "T_a"),
+    ("shaft1", "T_b", "gear", "T1"),
+    ("shaft2", "T_b", "gear", "T2"),
     ("load", "TL", "gear", "TL"),
-    ("gear", "w1", "motor1", "w"),
-    ("gear", "w2", "motor2", "w"),
+    ("shaft1", "w_a", "motor1", "w"),
+    ("shaft2", "w_a", "motor2", "w"),
+    ("gear", "w1", "shaft1", "w_b"),
+    ("gear", "w2", "shaft2", "w_b"),
     ("gear", "w3", "load", "w"),
 )
 
 #: The columns of a run-up's history (``history.csv`` of ``gear couple``), in order: the
 #: communication point ``time`` and the step ``h`` that ended there, the torques the gear was
-#: held at (``T1``, ``T2``, ``TL``), the motors' set-points (``w_ref1``, ``w_ref2``) and
-#: outputs of the gear (:data:`GEAR_COLUMNS`).
+#: held at (``T1``, ``T2``, ``TL``), the motors' set-points (``w_ref1``, ``w_ref2``), outputs
+#: of the gear (:data:`GEAR_COLUMNS`), the motor torques the shafts were held at (``T_a1``,
+#: ``T_a2``) and outputs of the shafts (:data:`SHAFT_COLUMNS`).
 HISTORY_COLUMNS = ("time", "h", "w1", "w2", "w3", "mesh_frequency", "delta13", "delta23",
                    "delta13_rate", "delta23_rate", "F13", "F23",
                    "T1", "T2", "TL", "theta1", "theta2", "theta3", "phase", "energy",
-                   "dissipated_energy", "excitation_work", "w_ref1", "w_ref2")
+                   "dissipated_energy", "excitation_work", "w_ref1", "w_ref2",
+                   "T_a1", "T_a2", "w_a1", "w_a2", "theta_a1", "theta_a2", "phi1", "phi2",
+                   "shaft_energy1", "shaft_energy2", "shaft_dissipated1", "shaft_dissipated2",
+                   "shaft_work_b1", "shaft_work_b2")
 
-#: The columns the master supplies itself (the gear's held inputs, the motors' set-points).
-MASTER_COLUMNS = ("time", "h", "T1", "T2", "TL", "w_ref1", "w_ref2")
+#: The shafts' columns of the history: column → (component, output).
+SHAFT_COLUMNS = {f"{col}{k}": (f"shaft{k}", out) for k in (1, 2) for col, out in (
+    ("w_a", "w_a"), ("theta_a", "theta_a"), ("phi", "phi"), ("shaft_energy", "energy"),
+    ("shaft_dissipated", "dissipated_energy"), ("shaft_work_b", "work_b"))}
+
+#: The columns the master supplies itself (the held inputs, the motors' set-points).
+MASTER_COLUMNS = ("time", "h", "T1", "T2", "TL", "w_ref1", "w_ref2", "T_a1", "T_a2")
 
 #: The gear outputs of the history: every other column (in history order).
-GEAR_COLUMNS = tuple(c for c in HISTORY_COLUMNS if c not in MASTER_COLUMNS)
+GEAR_COLUMNS = tuple(c for c in HISTORY_COLUMNS
+                     if c not in MASTER_COLUMNS and c not in SHAFT_COLUMNS)
 
 #: Unconnected outputs of the partners declared as connectors (recorded by SSP tools).
-PARTNER_RECORDED = {"motor1": ("w_ref",), "motor2": ("w_ref",)}
+PARTNER_RECORDED = {"motor1": ("w_ref",), "motor2": ("w_ref",),
+                    **{f"shaft{k}": ("theta_a", "phi", "energy", "dissipated_energy", "work_b")
+                       for k in (1, 2)}}
 
 
 def check_gear_outputs(md) -> None:
@@ -133,8 +155,9 @@ def recorded_outputs(fmus: Mapping[str, str | pathlib.Path]) -> dict[str, tuple]
     return out
 
 #: Units of the connected ports.
-PORT_UNITS = {"T": "N.m", "T1": "N.m", "T2": "N.m", "TL": "N.m", "w": "rad/s", "w1": "rad/s",
-              "w2": "rad/s", "w3": "rad/s"}
+PORT_UNITS = {"T": "N.m", "T1": "N.m", "T2": "N.m", "TL": "N.m", "T_a": "N.m", "T_b": "N.m",
+              "w": "rad/s", "w1": "rad/s", "w2": "rad/s", "w3": "rad/s", "w_a": "rad/s",
+              "w_b": "rad/s"}
 
 #: SI base-unit exponents of the units the SSD names.
 UNITS = {
@@ -176,13 +199,17 @@ class RunUp:
       ``quadratic_share`` is quadratic drag c₂ w₃² (the rest the constant T0), so the torques
       rise along the run-up;
     - ``Kp`` [N·m·s/rad], ``Ki`` [N·m/rad], ``T_lag`` [s], ``T_max`` [N·m]: the motors' speed
-      controller (``scripts/partners/motor.py``);
+      controller (``Motor.fmu``);
+    - ``J_shaft`` [kg·m²], ``k_shaft`` [N·m/rad], ``d_shaft`` [N·m·s/rad]: each shaft's drive-end
+      inertia (the motor's rotor), stiffness and damping (``Shaft.fmu``; with the pinion's
+      J1 its mode is at √(k (1/J_shaft + 1/J1)), 1730 rad/s at the defaults);
     - ``gear``: further CombiningGear parameters by FMI name (e.g. ``{"En": 0.5}``).
 
     The gear starts at the set-point speed with both deflections at their static value under
     ``pinion_torque`` (Δ = b + T₀/(a₃ r₁ k_m1 b_c)) and deflection rates Δₖ′ = −Eₙ ω cos ψₖ,
     which cancel the transmission error's rate, so that the pinions start at exactly
-    (z₃/z₁) w₃, the motors' set-point; the motors start at ``pinion_torque``.
+    (z₃/z₁) w₃, the motors' set-point; the motors start at ``pinion_torque``, the shafts at
+    the twist T₀/k that transmits it, their rotors at the pinions' speed.
     """
 
     omega_start: float = 1.3
@@ -196,10 +223,13 @@ class RunUp:
     Ki: float = 40.0
     T_lag: float = 2e-3
     T_max: float = 1000.0
+    J_shaft: float = 0.01
+    k_shaft: float = 2e4
+    d_shaft: float = 1.5
     gear: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("omega_start", "omega_end", "stop", "T_lag", "T_max"):
+        for name in ("omega_start", "omega_end", "stop", "T_lag", "T_max", "J_shaft", "k_shaft"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"RunUp.{name} = {v!r} must be a positive number")
@@ -233,6 +263,12 @@ class RunUp:
                 f"{m}.t_ramp_start": self.t_ramp_start, f"{m}.t_ramp_end": self.t_ramp_end,
                 f"{m}.Kp": self.Kp, f"{m}.Ki": self.Ki, f"{m}.T_lag": self.T_lag,
                 f"{m}.T_max": self.T_max, f"{m}.T": self.pinion_torque, f"{m}.w": w1_start,
+            })
+        for sh in ("shaft1", "shaft2"):
+            p.update({
+                f"{sh}.J_a": self.J_shaft, f"{sh}.k": self.k_shaft, f"{sh}.d": self.d_shaft,
+                f"{sh}.w_a": w1_start, f"{sh}.phi": self.pinion_torque / self.k_shaft,
+                f"{sh}.T_a": self.pinion_torque, f"{sh}.w_b": w1_start,
             })
         q = self.quadratic_share
         p.update({"load.T0": (1.0 - q) * tl_start, "load.c1": 0.0,
@@ -298,8 +334,8 @@ def _ssd(name: str, parameters: Mapping[str, Any], stop: float, description: str
 def write_ssp(path: str | pathlib.Path, parameters: Mapping[str, Any],
               fmus: Mapping[str, str | pathlib.Path], stop: float, *,
               name: str = "Drivetrain",
-              description: str = "CombiningGear driven by two speed-controlled motors, "
-                                 "with a load on the gear") -> pathlib.Path:
+              description: str = "CombiningGear driven by two speed-controlled motors through "
+                                 "torsional shafts, with a load on the gear") -> pathlib.Path:
     """Write the drivetrain SSP to ``path``: ``fmus`` maps each model identifier of
     :data:`COMPONENTS` to its ``.fmu`` file, ``parameters`` hierarchical names to values
     (bool → ssv:Boolean, int → ssv:Integer, float → ssv:Real), ``stop`` [s] is the default

@@ -167,9 +167,8 @@ class Master:
                     self._set_parameter(unit, pname[len(prefix):], value)
             self._call(comp, "fmi2EnterInitializationMode", slave.enterInitializationMode)
             self._call(comp, "fmi2ExitInitializationMode", slave.exitInitializationMode)
-            # An FMU may refuse its parameters by logging an error and failing later (the
-            # pythonfmu partners do): what it logged at initialization with status Error or
-            # above is a refusal.
+            # An FMU may refuse its parameters by logging an error and failing later: what it
+            # logged at initialization with status Error or above is a refusal.
             errors = self._log.take(comp, min_status=3)
             if errors:
                 raise CouplingError(f"{comp}: initialization: {errors}")
@@ -200,8 +199,8 @@ class Master:
     def _error_logging(slave: FMU2Slave) -> None:
         """Ask the FMU to log its errors: the error categories where the FMU accepts a
         category list (CombiningGear logs errors anyway, and logging every call would cost);
-        all categories where it refuses one (pythonfmu's FMUs refuse, and log nothing unless
-        asked; ours log only errors)."""
+        all categories where it refuses one (some FMUs refuse, and log nothing unless asked;
+        ours log only errors)."""
         try:
             slave.setDebugLogging(True, ["logStatusError", "logStatusFatal"])
         except FMICallException:
