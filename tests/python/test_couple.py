@@ -1,7 +1,8 @@
-"""The coupled drivetrain: partner FMUs exported with pythonfmu, the SSP file, the
+"""The coupled drivetrain: the native partner FMUs (Motor, Shaft, Load), the SSP file, the
 harness's co-simulation master, and the checks that the coupled result is physics.
 
-The FMUs are those ``./scripts/package`` writes to ``target/fmu`` (CombiningGear, Motor, Load);
+The FMUs are those ``./scripts/package`` writes to ``target/fmu`` (CombiningGear, Motor, Shaft,
+Load);
 the SSP files are written here from them (:func:`gearsim.coupling.couple.build_ssp`). The run-up of the
 tests crosses the two highest linear modes of model.md §8 (1.5537 and 1.5605 ωₙ) with the mesh
 frequency in 0.25 s of simulated time.
@@ -31,7 +32,8 @@ from gearsim.coupling.runup import MODES, order_amplitudes
 from gearsim.fmu import GearFMU
 from gearsim.paths import REPO_ROOT as REPO
 
-FMUS = {m: REPO / "target" / "fmu" / f"{m}.fmu" for m in ("CombiningGear", "Motor", "Load")}
+FMUS = {m: REPO / "target" / "fmu" / f"{m}.fmu"
+        for m in ("CombiningGear", "Motor", "Shaft", "Load")}
 
 #: The test run-up: ω from 1.45 to 1.65 between 0.02 and 0.27 s.
 RUNUP = RunUp(omega_start=1.45, omega_end=1.65, t_ramp_start=0.02, t_ramp_end=0.27, stop=0.3)
@@ -70,17 +72,24 @@ def slave(path: pathlib.Path, name: str):
 # ------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("model", ["Motor", "Load"])
-def test_partner_fmus_are_valid_pythonfmu_exports(fmus, model):
+@pytest.mark.parametrize("model", ["Motor", "Shaft", "Load"])
+def test_partner_fmus_are_valid_native_fmus(fmus, model):
     assert validate_fmu(str(fmus[model])) == []
     md = read_model_description(str(fmus[model]))
-    assert md.generationTool.startswith("PythonFMU")
-    assert md.coSimulation.canGetAndSetFMUstate
+    assert md.generationTool == "CombiningGear packager"
+    assert md.coSimulation.modelIdentifier == model
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     units = {v.name: v.unit for v in md.modelVariables}
-    if model == "Motor":
-        assert units["w"] == "rad/s" and units["T"] == "N.m"
-    else:
-        assert units["w"] == "rad/s" and units["TL"] == "N.m"
+    ports = {"Motor": {"w": "rad/s", "T": "N.m"},
+             "Shaft": {"T_a": "N.m", "w_b": "rad/s", "w_a": "rad/s", "T_b": "N.m"},
+             "Load": {"w": "rad/s", "TL": "N.m"}}[model]
+    assert {n: units[n] for n in ports} == ports
+    # The binary is this project's library, not a Python one: it needs no libpython.
+    import zipfile
+    with zipfile.ZipFile(fmus[model]) as z:
+        names = z.namelist()
+        assert f"binaries/linux64/{model}.so" in names
+        assert b"libpython" not in z.read(f"binaries/linux64/{model}.so")
 
 
 def test_motor_tracks_its_ramp_and_saturates_without_windup(fmus):
@@ -117,7 +126,7 @@ def test_motor_tracks_its_ramp_and_saturates_without_windup(fmus):
 
 def test_motor_refuses_a_bad_parameter_with_its_name(runup_ssp):
     # Through the master, which asks every FMU to log its errors: the message names it.
-    with pytest.raises(CouplingError, match=r"T_lag = 0.0 is out of range: allowed \(0, inf\)"):
+    with pytest.raises(CouplingError, match=r"T_lag = 0(\.0)? is out of range: allowed \(0, inf\)"):
         Master(read_ssp(runup_ssp), parameters={"motor1.T_lag": 0.0}).close()
     with pytest.raises(CouplingError, match="t_ramp_end = 0.1 is before t_ramp_start = 0.2"):
         Master(read_ssp(runup_ssp), parameters={"motor2.t_ramp_start": 0.2,
@@ -149,9 +158,11 @@ def test_load_torque_is_constant_plus_drag(fmus):
 
 def test_ssp_is_standard_and_connects_the_ports(runup_ssp):
     system = read_ssp(runup_ssp)  # validates SystemStructure.ssd against the SSP 1.0 schema
-    assert set(system.components) == {"motor1", "motor2", "load", "gear"}
+    assert set(system.components) == {"motor1", "motor2", "shaft1", "shaft2", "load", "gear"}
     assert sorted(system.connections) == sorted(CONNECTIONS)
-    assert ("gear.T1", "motor1.T") in {(f"{e}.{ec}", f"{s}.{sc}") for s, sc, e, ec in CONNECTIONS}
+    ends = {(f"{e}.{ec}", f"{s}.{sc}") for s, sc, e, ec in CONNECTIONS}
+    assert ("gear.T1", "shaft1.T_b") in ends and ("shaft1.T_a", "motor1.T") in ends
+    assert ("motor1.w", "shaft1.w_a") in ends and ("shaft1.w_b", "gear.w1") in ends
     assert system.parameters["gear.excitation"] == ("Integer", "2")
     assert system.parameters["gear.energy_balance"] == ("Boolean", "true")
     assert system.stop == RUNUP.stop
@@ -166,7 +177,8 @@ def test_ssp_runs_under_fmpy(runup_ssp):
     result = simulate_ssp(str(runup_ssp), stop_time=0.005, step_size=h,
                           parameter_set=fmpy_parameter_set(runup_ssp))
     assert len(result) >= 0.005 / h - 1
-    for name in ("gear.w1", "gear.w3", "gear.F13", "motor1.T", "load.TL"):
+    for name in ("gear.w1", "gear.w3", "gear.F13", "motor1.T", "load.TL", "shaft1.T_b",
+                 "shaft2.w_a"):
         assert np.all(np.isfinite(result[name])), name
     # Angle excitation and the set parameters are in effect: the gear turns at ω ωn / z3.
     assert result["gear.w3"][-1] == pytest.approx(1.45 * 19261.2 / 67, rel=0.05)
@@ -187,6 +199,25 @@ def test_runup_power_balance_closes(runup):
     # -2.7e-3 J: 8e-9 of W_in, 1.9e-8 of E_d + |W_exc|.
     assert abs(pb["residual_per_input_work"]) < 1e-7, pb
     assert abs(pb["residual_per_dissipated_and_excitation"]) < 1e-6, pb
+
+
+def test_runup_drivetrain_balance_closes_with_the_shafts(runup):
+    pb = runup["summary"]["power_balance"]
+    print({k: pb[k] for k in ("motor_work", "shaft_delta_energy", "shaft_dissipated",
+                              "shaft_output_work", "shaft_residual", "interface_work",
+                              "drivetrain_residual", "drivetrain_residual_per_motor_work")})
+    # The shafts store and dissipate energy: the rotors speed up with the ramp, the dampers
+    # take the torsional vibration.
+    assert pb["motor_work"] > 1e5 and pb["shaft_delta_energy"] > 1e3
+    assert pb["shaft_dissipated"] > 1.0
+    # Each shaft's own balance (held motor torque times rotor angle in, ∫T_b w_b out) is its
+    # integration error only.
+    assert abs(pb["shaft_residual"]) < 1e-9 * pb["motor_work"], pb
+    # From the motors to the load: what remains besides the integration errors of shafts and
+    # gear is the work the explicit shaft-pinion coupling creates, which the balance names;
+    # it is small against the work transmitted.
+    assert abs(pb["drivetrain_residual_per_motor_work"]) < 1e-7, pb
+    assert abs(pb["interface_work_per_motor_work"]) < 1e-2, pb
 
 
 def test_runup_crosses_the_mesh_modes_and_the_force_peaks_between(runup):

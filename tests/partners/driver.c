@@ -1,0 +1,252 @@
+/* C driver of the drivetrain partner FMUs (Motor, Load, Shaft), outside any Python process.
+ *
+ * Loads one packaged binary (binaries/linux64/<Model>.so of the FMU) with dlopen and runs
+ * CYCLES life cycles of its model: instantiate -> setup -> refused sets (out of range; a set
+ * in range that would make an output non-finite) -> parameters -> initialize -> steps with a
+ * known answer -> refused calls (a fixed parameter after initialization, a step from the
+ * wrong time) -> getFMUstate -> serialize -> deserialize -> step -> setFMUstate -> the same
+ * step again, bit-identical -> corrupted state refused -> reset -> re-initialize -> step ->
+ * terminate -> freeInstance. The known answers:
+ *
+ *   Load:  TL = T0 + c1 w + c2 w|w| at T0 = 100, c1 = 0.5, c2 = 0.01 for w = 20, -30;
+ *   Motor: at the set-point the torque holds; with the shaft 10 rad/s below it the torque
+ *          follows the lagged PI command a + b t - b T_lag + (T0 - a + b T_lag) e^(-t/T_lag),
+ *          a = Kp e + T0, b = Ki e;
+ *   Shaft: clamped (w_b = 0, T_a = 0) and released from the twist phi0, after half a damped
+ *          period pi/wd the twist is -phi0 exp(-zeta wn pi/wd); W_a - W_b = dE + E_d.
+ *
+ * usage: driver LIBRARY GUID Motor|Load|Shaft CYCLES
+ * Prints the measured figures of the last cycle; exit status 0 when every call returned what
+ * it should and every answer is within its tolerance, 1 otherwise.
+ */
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void *fmi2Component;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef int fmi2Status;
+typedef struct {
+    void (*logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(void *, fmi2Status);
+    void *componentEnvironment;
+} fmi2CallbackFunctions;
+
+typedef fmi2Component (*instantiate_t)(const char *, int, const char *, const char *,
+                                       const fmi2CallbackFunctions *, int, int);
+typedef void (*component_fn)(fmi2Component);
+typedef fmi2Status (*status_fn)(fmi2Component);
+typedef fmi2Status (*setup_t)(fmi2Component, int, double, double, int, double);
+typedef fmi2Status (*do_step_t)(fmi2Component, double, double, int);
+typedef fmi2Status (*get_real_t)(fmi2Component, const fmi2ValueReference *, size_t, double *);
+typedef fmi2Status (*set_real_t)(fmi2Component, const fmi2ValueReference *, size_t, const double *);
+typedef fmi2Status (*state_out_t)(fmi2Component, fmi2FMUstate *);
+typedef fmi2Status (*state_in_t)(fmi2Component, fmi2FMUstate);
+typedef fmi2Status (*state_size_t)(fmi2Component, fmi2FMUstate, size_t *);
+typedef fmi2Status (*serialize_t)(fmi2Component, fmi2FMUstate, char *, size_t);
+typedef fmi2Status (*deserialize_t)(fmi2Component, const char *, size_t, fmi2FMUstate *);
+
+static unsigned long messages = 0;
+
+static void logger(void *env, const char *name, fmi2Status status, const char *category,
+                   const char *format, ...) {
+    char text[1024];
+    va_list args;
+    (void)env; (void)name; (void)status; (void)category;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    messages++;
+}
+
+static instantiate_t fmi2Instantiate;
+static component_fn fmi2FreeInstance;
+static setup_t fmi2SetupExperiment;
+static status_fn fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2Terminate, fmi2Reset;
+static do_step_t fmi2DoStep;
+static get_real_t fmi2GetReal;
+static set_real_t fmi2SetReal;
+static state_out_t fmi2GetFMUstate, fmi2FreeFMUstate;
+static state_in_t fmi2SetFMUstate;
+static state_size_t fmi2SerializedFMUstateSize;
+static serialize_t fmi2SerializeFMUstate;
+static deserialize_t fmi2DeSerializeFMUstate;
+
+static int cycle = 0;
+
+#define EXPECT(call, want) do { fmi2Status s_ = (call); if (s_ != (want)) { fprintf(stderr, "%s returned %d, expected %d (cycle %d)\n", #call, s_, want, cycle); return 1; } } while (0)
+#define CHECK(cond, ...) do { if (!(cond)) { fprintf(stderr, __VA_ARGS__); fprintf(stderr, " (cycle %d)\n", cycle); return 1; } } while (0)
+
+static int set1(fmi2Component c, fmi2ValueReference vr, double x) { return fmi2SetReal(c, &vr, 1, &x); }
+static double get1(fmi2Component c, fmi2ValueReference vr) {
+    double x = NAN;
+    if (fmi2GetReal(c, &vr, 1, &x) != 0) return NAN;
+    return x;
+}
+
+/* Value references (the tables in src/partners/). */
+enum { M_WSTART = 1, M_WEND, M_TRS, M_TRE, M_KP, M_KI, M_TLAG, M_TMAX, M_W = 20, M_T = 30, M_WREF, M_I };
+enum { L_T0 = 1, L_C1, L_C2, L_W = 10, L_TL = 20 };
+enum { S_JA = 1, S_K, S_D, S_TA = 10, S_WB, S_WA = 20, S_PHI, S_THETA, S_TB, S_E, S_ES, S_ED, S_WKA, S_WKB, S_WN = 40, S_ZETA };
+
+/* The model's part of a cycle after fmi2EnterInitializationMode: refusals, parameters,
+ * initialization and the known answer. *t is the time reached, *h a step for what follows,
+ * *probe the output compared after the state round trip, *fixed a fixed parameter. */
+static int run_model(fmi2Component c, const char *model, double *t, double *h,
+                     fmi2ValueReference *probe, fmi2ValueReference *fixed, int report) {
+    *t = 0.0;
+    if (strcmp(model, "Load") == 0) {
+        EXPECT(set1(c, L_C2, 1e8), 3);                 /* outside [-1e7, 1e7] */
+        EXPECT(set1(c, L_W, 1e200), 3);                /* TL would be +inf */
+        EXPECT(set1(c, L_T0, 100.0), 0);
+        EXPECT(set1(c, L_C1, 0.5), 0);
+        EXPECT(set1(c, L_C2, 0.01), 0);
+        EXPECT(set1(c, L_W, 20.0), 0);
+        EXPECT(fmi2ExitInitializationMode(c), 0);
+        double worst = 0.0, ws[2] = {20.0, -30.0};
+        *h = 1e-3;
+        for (int k = 0; k < 2; k++) {
+            EXPECT(set1(c, L_W, ws[k]), 0);
+            EXPECT(fmi2DoStep(c, *t, *h, 1), 0);
+            *t += *h;
+            double want = 100.0 + 0.5 * ws[k] + 0.01 * ws[k] * fabs(ws[k]);
+            worst = fmax(worst, fabs(get1(c, L_TL) - want));
+        }
+        if (report) printf("Load: largest |TL - (T0 + c1 w + c2 w|w|)| = %.3g N.m\n", worst);
+        CHECK(worst <= 1e-12, "Load: TL off by %g N.m", worst);
+        *probe = L_TL;
+        *fixed = L_T0;
+        return 0;
+    }
+    if (strcmp(model, "Motor") == 0) {
+        const double kp = 2.0, ki = 40.0, lag = 2e-3, t0 = 400.0, e = 10.0;
+        EXPECT(set1(c, M_TLAG, 0.0), 3);               /* (0, inf) */
+        EXPECT(set1(c, M_TMAX, -1.0), 3);
+        EXPECT(set1(c, M_WSTART, 100.0), 0);
+        EXPECT(set1(c, M_WEND, 100.0), 0);
+        EXPECT(set1(c, M_W, 100.0), 0);
+        EXPECT(set1(c, M_T, t0), 0);
+        EXPECT(fmi2ExitInitializationMode(c), 0);
+        *h = 1e-3;
+        for (int k = 0; k < 5; k++, *t += *h) EXPECT(fmi2DoStep(c, *t, *h, 1), 0);
+        CHECK(get1(c, M_T) == t0, "Motor: at the set-point T = %.17g, not %g", get1(c, M_T), t0);
+        EXPECT(set1(c, M_W, 100.0 - e), 0);
+        double a = kp * e + t0, b = ki * e, worst = 0.0, t_start = *t;
+        for (int k = 1; k <= 20; k++) {
+            EXPECT(fmi2DoStep(c, *t, *h, 1), 0);
+            *t += *h;
+            double s = k * *h;
+            double want = a + b * s - b * lag + (t0 - a + b * lag) * exp(-s / lag);
+            worst = fmax(worst, fabs(get1(c, M_T) - want));
+        }
+        (void)t_start;
+        if (report) printf("Motor: largest |T - lagged PI answer| = %.3g N.m over 20 ms\n", worst);
+        CHECK(worst < 5e-5, "Motor: T off the analytic answer by %g N.m", worst);
+        *probe = M_T;
+        *fixed = M_KP;
+        return 0;
+    }
+    if (strcmp(model, "Shaft") == 0) {
+        const double phi0 = 0.01;
+        EXPECT(set1(c, S_K, -1.0), 3);                 /* (0, 1e9] */
+        EXPECT(set1(c, S_WA, 1e200), 3);               /* the energy would be +inf */
+        EXPECT(set1(c, S_TA, 0.0), 0);
+        EXPECT(set1(c, S_WB, 0.0), 0);
+        EXPECT(set1(c, S_WA, 0.0), 0);
+        EXPECT(set1(c, S_PHI, phi0), 0);
+        EXPECT(fmi2ExitInitializationMode(c), 0);
+        double wn = get1(c, S_WN), zeta = get1(c, S_ZETA);
+        double wd = wn * sqrt(1.0 - zeta * zeta), half = M_PI / wd;
+        double e0 = get1(c, S_E);
+        *h = half / 50.0;
+        for (int k = 0; k < 50; k++, *t += *h) EXPECT(fmi2DoStep(c, *t, *h, 1), 0);
+        double want = -phi0 * exp(-zeta * wn * half), phi = get1(c, S_PHI);
+        double balance = get1(c, S_WKA) - get1(c, S_WKB) - (get1(c, S_E) - e0) - get1(c, S_ED);
+        if (report)
+            printf("Shaft: wn = %.9g rad/s, zeta = %.6g; phi(pi/wd) = %.9g rad (analytic %.9g), "
+                   "energy balance %.3g J of E0 = %.6g J\n", wn, zeta, phi, want, balance, e0);
+        CHECK(fabs(phi - want) < 1e-7 * phi0, "Shaft: phi(pi/wd) = %.12g, analytic %.12g", phi, want);
+        CHECK(fabs(balance) < 1e-6 * e0, "Shaft: energy balance off by %g J", balance);
+        *probe = S_PHI;
+        *fixed = S_K;
+        return 0;
+    }
+    fprintf(stderr, "unknown model %s\n", model);
+    return 2;
+}
+
+int main(int argc, char **argv) {
+    if (argc != 5) { fprintf(stderr, "usage: %s LIBRARY GUID Motor|Load|Shaft CYCLES\n", argv[0]); return 2; }
+    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
+#define LOAD(type, name) name = (type)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
+    LOAD(instantiate_t, fmi2Instantiate)
+    LOAD(component_fn, fmi2FreeInstance)
+    LOAD(setup_t, fmi2SetupExperiment)
+    LOAD(status_fn, fmi2EnterInitializationMode)
+    LOAD(status_fn, fmi2ExitInitializationMode)
+    LOAD(status_fn, fmi2Terminate)
+    LOAD(status_fn, fmi2Reset)
+    LOAD(do_step_t, fmi2DoStep)
+    LOAD(get_real_t, fmi2GetReal)
+    LOAD(set_real_t, fmi2SetReal)
+    LOAD(state_out_t, fmi2GetFMUstate)
+    LOAD(state_in_t, fmi2SetFMUstate)
+    LOAD(state_out_t, fmi2FreeFMUstate)
+    LOAD(state_size_t, fmi2SerializedFMUstateSize)
+    LOAD(serialize_t, fmi2SerializeFMUstate)
+    LOAD(deserialize_t, fmi2DeSerializeFMUstate)
+    const char *model = argv[3];
+    int cycles = atoi(argv[4]);
+    fmi2CallbackFunctions cb = {logger, NULL, NULL, NULL, NULL};
+    for (cycle = 0; cycle < cycles; cycle++) {
+        fmi2Component c = fmi2Instantiate("partner", 1, argv[2], NULL, &cb, 0, 0);
+        if (!c) { fprintf(stderr, "fmi2Instantiate returned NULL (cycle %d)\n", cycle); return 1; }
+        CHECK(fmi2Instantiate("partner", 1, "{not-a-guid}", NULL, &cb, 0, 0) == NULL,
+              "an unknown GUID was instantiated");
+        EXPECT(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi2EnterInitializationMode(c), 0);
+        double t, h;
+        fmi2ValueReference probe, fixed;
+        int rc = run_model(c, model, &t, &h, &probe, &fixed, cycle == cycles - 1);
+        if (rc) return rc;
+        EXPECT(set1(c, fixed, 1.0), 3);                /* fixed after initialization */
+        EXPECT(fmi2DoStep(c, t + 1.0, h, 1), 3);       /* not where the last step ended */
+        fmi2FMUstate saved = NULL, copy = NULL;
+        EXPECT(fmi2GetFMUstate(c, &saved), 0);
+        size_t size = 0;
+        EXPECT(fmi2SerializedFMUstateSize(c, saved, &size), 0);
+        char *bytes = malloc(size);
+        CHECK(bytes != NULL, "out of memory");
+        EXPECT(fmi2SerializeFMUstate(c, saved, bytes, size), 0);
+        EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &copy), 0);
+        EXPECT(fmi2DoStep(c, t, h, 1), 0);
+        double first = get1(c, probe);
+        EXPECT(fmi2SetFMUstate(c, copy), 0);
+        EXPECT(fmi2DoStep(c, t, h, 1), 0);
+        double again = get1(c, probe);
+        CHECK(memcmp(&first, &again, sizeof first) == 0, "%s: the step repeated from the restored state gave %.17g, not %.17g", model, again, first);
+        bytes[size / 2] ^= 1;                          /* corrupted: the checksum fails */
+        fmi2FMUstate bad = NULL;
+        EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &bad), 3);
+        free(bytes);
+        EXPECT(fmi2FreeFMUstate(c, &saved), 0);
+        EXPECT(fmi2FreeFMUstate(c, &copy), 0);
+        EXPECT(fmi2Reset(c), 0);
+        EXPECT(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi2EnterInitializationMode(c), 0);
+        EXPECT(fmi2ExitInitializationMode(c), 0);
+        EXPECT(fmi2DoStep(c, 0.0, 1e-4, 1), 0);
+        EXPECT(fmi2Terminate(c), 0);
+        fmi2FreeInstance(c);
+    }
+    printf("partner driver: %s, %d cycles, %lu log messages\n", model, cycles, messages);
+    dlclose(lib);
+    return 0;
+}
