@@ -463,3 +463,60 @@ fn readme_variable_lists_are_the_table() {
         "tunable parameters"
     );
 }
+
+#[test]
+fn readme_partner_variable_lists_are_their_tables() {
+    use combining_gear::partners::{load::LOAD_INFO, motor::MOTOR_INFO, shaft::SHAFT_INFO};
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md"))
+        .expect("README.md");
+    for info in [&MOTOR_INFO, &LOAD_INFO, &SHAFT_INFO] {
+        let head = format!("- **{} variables**", info.identifier);
+        let start = readme
+            .find(&head)
+            .unwrap_or_else(|| panic!("the bullet {head:?}"));
+        let rest = &readme[start + 2..];
+        // The bullet runs to the next bullet or the end of the list, whichever comes first.
+        let end = ["\n- **", "\n\n"]
+            .iter()
+            .filter_map(|m| rest.find(m))
+            .min()
+            .expect("the bullet's end");
+        let bullet = &rest[..end];
+        let keywords = [
+            "parameters `",
+            "inputs `",
+            "outputs `",
+            "calculated parameters",
+        ];
+        let mut at = Vec::new();
+        let mut from = 0;
+        for k in keywords {
+            let i = from
+                + bullet[from..]
+                    .find(k)
+                    .unwrap_or_else(|| panic!("{}: {k:?} in the bullet", info.identifier));
+            at.push(i);
+            from = i + k.len();
+        }
+        let segment = |j: usize| {
+            let end = at.get(j + 1).copied().unwrap_or(bullet.len());
+            listed_names(&bullet[at[j]..end])
+        };
+        let names = |c: Causality| -> BTreeSet<String> {
+            info.variables
+                .iter()
+                .filter(|v| v.causality == c)
+                .map(|v| v.name.to_owned())
+                .collect()
+        };
+        let id = info.identifier;
+        assert_eq!(segment(0), names(Causality::Parameter), "{id} parameters");
+        assert_eq!(segment(1), names(Causality::Input), "{id} inputs");
+        assert_eq!(segment(2), names(Causality::Output), "{id} outputs");
+        assert_eq!(
+            segment(3),
+            names(Causality::CalculatedParameter),
+            "{id} calculated parameters"
+        );
+    }
+}

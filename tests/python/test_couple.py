@@ -142,9 +142,9 @@ def test_load_torque_is_constant_plus_drag(fmus):
         s.enterInitializationMode()
         s.exitInitializationMode()
         assert s.getReal([vr["TL"]])[0] == pytest.approx(100 + 0.5 * 20 + 0.01 * 400)
-        for w in (50.0, -30.0):
+        for k, w in enumerate((50.0, -30.0)):
             s.setReal([vr["w"]], [w])
-            s.doStep(0.0, 1e-3)
+            s.doStep(k * 1e-3, 1e-3)  # from where the last step ended
             assert s.getReal([vr["TL"]])[0] == pytest.approx(100 + 0.5 * w + 0.01 * w * abs(w))
     finally:
         s.terminate()

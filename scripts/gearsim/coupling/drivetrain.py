@@ -202,7 +202,7 @@ class RunUp:
       controller (``Motor.fmu``);
     - ``J_shaft`` [kg·m²], ``k_shaft`` [N·m/rad], ``d_shaft`` [N·m·s/rad]: each shaft's drive-end
       inertia (the motor's rotor), stiffness and damping (``Shaft.fmu``; with the pinion's
-      J1 its mode is at √(k (1/J_shaft + 1/J1)), 1730 rad/s at the defaults);
+      J1 its mode is at √(k (1/J_shaft + 1/J1)), 1760 rad/s at the defaults);
     - ``gear``: further CombiningGear parameters by FMI name (e.g. ``{"En": 0.5}``).
 
     The gear starts at the set-point speed with both deflections at their static value under
