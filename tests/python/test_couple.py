@@ -203,9 +203,7 @@ def test_runup_power_balance_closes(runup):
 
 def test_runup_drivetrain_balance_closes_with_the_shafts(runup):
     pb = runup["summary"]["power_balance"]
-    print({k: pb[k] for k in ("motor_work", "shaft_delta_energy", "shaft_dissipated",
-                              "shaft_output_work", "shaft_residual", "interface_work",
-                              "drivetrain_residual", "drivetrain_residual_per_motor_work")})
+    print(f"power balance: {pb}")
     # The shafts store and dissipate energy: the rotors speed up with the ramp, the dampers
     # take the torsional vibration.
     assert pb["motor_work"] > 1e5 and pb["shaft_delta_energy"] > 1e3

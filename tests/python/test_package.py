@@ -217,7 +217,7 @@ def test_gear_columns_are_outputs_and_the_ssd_takes_their_units():
     md = read_model_description(str(fmu_path()))
     check_gear_outputs(md)
     assert set(GEAR_COLUMNS) < set(HISTORY_COLUMNS)
-    fmus = {m: FMU_DIR / f"{m}.fmu" for m in ("CombiningGear", "Motor", "Load")}
+    fmus = {m: FMU_DIR / f"{m}.fmu" for m in ("CombiningGear", "Motor", "Shaft", "Load")}
     if not all(p.is_file() for p in fmus.values()):
         pytest.skip("partner FMUs not built (./scripts/package)")
     rec = recorded_outputs(fmus)
