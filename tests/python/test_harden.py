@@ -192,7 +192,7 @@ CASES = [
     (COUPLE, {}, ["--set", "gear.Enn=1"], "--set: gear.Enn: a variable of CombiningGear (did "
                                           "you mean En?); gear has no variable 'Enn'"),
     (COUPLE, {}, ["--set", "gearx.En=1"], "--set: gearx.En: COMPONENT.NAME with COMPONENT one "
-                                          "of motor1, motor2, load, gear"),
+                                          "of motor1, motor2, shaft1, shaft2, load, gear"),
     (COUPLE, {}, ["--set", "gear.En=nan"], "--set gear.En: nan: a finite Real ≥ 0"),
     (COUPLE, {}, ["--set", "gear.z1=16.5"], "--set gear.z1: 16.5: an Integer in [1, 100000] (a "
                                             "whole"),
