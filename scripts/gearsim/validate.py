@@ -71,7 +71,8 @@ __all__ = [
     "RESULTS", "check_destination", "check_file_destination",
     "add_size_option", "check_block", "check_plane_args", "check_sweep_args", "check_plane",
     "check_command", "COMMAND_CHECKS", "check_sweep", "check_values", "check_couple_args",
-    "check_ssp_args", "check_paper_args", "check_report_args",
+    "check_ssp_args", "check_paper_args", "check_report_args", "check_orbit_args",
+    "check_continue_args", "check_param_range",
     "INT32_MIN", "INT32_MAX", "MIN_RECORD",
 ]
 
@@ -750,6 +751,11 @@ RESULTS: dict[str, Results] = {
     "couple": Results(("history.csv", "summary.json", "speeds.png", "mesh.png", "runup.png",
                        "history.f64"),
                       lambda f: (f / "summary.json").is_file() or (f / "history.csv").is_file()),
+    "orbit": Results(("orbit.json",), lambda f: _meta_command(f, "orbit.json", "orbit")
+                     and (f / "orbit.json").is_file()),
+    "continue": Results(("branch.csv", "bifurcations.csv", "branch.png", "meta.json"),
+                        lambda f: _meta_command(f, "meta.json", "continue")
+                        and (f / "meta.json").is_file()),
     "paper": Results(("meta.json", "index.html", "index.md"),
                      lambda f: _meta_command(f, "meta.json", "paper")
                      or (f / "index.html").is_file()),
@@ -1233,6 +1239,94 @@ def check_report_args(args, *, fmu_path: Any = None, limits: Limits | None = Non
     return {"out": path}
 
 
+def _orbit_common(args, md, fmu_path) -> dict[str, Any]:
+    """What ``gear orbit`` and ``gear continue`` share: settings, --start, --period,
+    --transient, --tol, --max-iter."""
+    vs = variables(md)
+    if "state[1]" not in vs and not ("x" in vs and "x_rate" in vs):
+        raise UsageError("FMU", getattr(args, "fmu", md.modelName),
+                         "an FMU whose complete oscillatory state can be set and read "
+                         f"(state[i]); this {md.modelName} exposes only some of its states")
+    raw = dict(args.settings or {})
+    settings = check_settings(md, raw)
+    start = check_settings(md, dict(getattr(args, "start", None) or {}), option="--start")
+    period = check_count("--period", args.period, low=1, high=4096)
+    transient = check_count("--transient", args.transient, low=0, high=INT32_MAX)
+    tol = check_real("--tol", args.tol)
+    max_iter = check_count("--max-iter", args.max_iter, low=1, high=10000)
+    return {"settings": settings, "start": start, "period": period, "transient": transient,
+            "tol": tol, "max_iter": max_iter, "raw": raw}
+
+
+def check_orbit_args(args, *, fmu_path: str | os.PathLike, limits: Limits | None = None
+                     ) -> dict[str, Any]:
+    """Every input of ``gear orbit`` before anything runs: the settings and start values
+    against the model description and through the FMU's own checks, the counts and the
+    tolerance, the output folder."""
+    md = read_description(fmu_path)
+    c = _orbit_common(args, md, fmu_path)
+    out = check_destination(args.out, "orbit")
+    check_instance(fmu_path, [{**_run_values(md, 0), **c["settings"], **c["start"]}], md=md,
+                   given={**c["raw"], **dict(getattr(args, "start", None) or {})})
+    return {"md": md, **c, "out": out}
+
+
+def check_param_range(md, text: Any, option: str = "--param") -> tuple[str, float, float]:
+    """``NAME:START:END`` of ``gear continue``: a Real parameter (or input) that can be set
+    before initialization, two different finite values within its range."""
+    parts = str(text).split(":")
+    if len(parts) != 3 or not parts[0].strip():
+        raise UsageError(option, text, "NAME:START:END, e.g. omega:0.8:1.2")
+    name = parts[0].strip()
+    var = find_variable(md, name, option, to_set=True)
+    if var.type != "Real":
+        raise UsageError(option, text, f"a Real parameter ({name} is {var.type})")
+    lo = check_value(md, var, parts[1], f"{option} {name} START")
+    hi = check_value(md, var, parts[2], f"{option} {name} END")
+    if lo == hi:
+        raise UsageError(option, text, "START and END different")
+    return name, float(lo), float(hi)
+
+
+def check_continue_args(args, *, fmu_path: str | os.PathLike, limits: Limits | None = None
+                        ) -> dict[str, Any]:
+    """Every input of ``gear continue`` before anything runs: as for ``orbit``, the parameter
+    range (both ends through the FMU's own checks), the step sizes (0 < --min-step ≤ --step ≤
+    --max-step), --max-steps, --max-period (≥ --period), --max-time, --sweep (a sweep's folder
+    with its sweep.csv) and the output folder."""
+    md = read_description(fmu_path)
+    c = _orbit_common(args, md, fmu_path)
+    name, lo, hi = check_param_range(md, args.param_range)
+    width = abs(hi - lo)
+    step = check_real("--step", args.step) if args.step is not None else width / 50
+    max_step = check_real("--max-step", args.max_step) if args.max_step is not None \
+        else max(width / 10, step)
+    min_step = check_real("--min-step", args.min_step) if args.min_step is not None \
+        else min(width * 1e-6, step)
+    if not min_step <= step <= max_step:
+        raise UsageError("--step", args.step if args.step is not None else show(step),
+                         f"between --min-step ({min_step:g}) and --max-step ({max_step:g})")
+    max_steps = check_count("--max-steps", args.max_steps, low=1, high=10**7)
+    max_period = check_count("--max-period", args.max_period, low=c["period"], high=4096,
+                             why="at least --period")
+    max_time = check_real("--max-time", args.max_time) if args.max_time is not None else None
+    sweep = None
+    if getattr(args, "sweep", None) is not None:
+        sweep = pathlib.Path(args.sweep)
+        if not (sweep / "sweep.csv").is_file():
+            raise UsageError("--sweep", args.sweep, "the folder of a completed sweep "
+                                                    "(./scripts/gear sweep; no sweep.csv there)")
+    out = check_destination(args.out, "continue")
+    base = {**_run_values(md, 0), **c["settings"], **c["start"]}
+    given = {**c["raw"], **dict(getattr(args, "start", None) or {})}
+    for opt, v in (("START", lo), ("END", hi)):
+        check_instance(fmu_path, [{**base, name: v}], md=md,
+                       subjects={name: f"--param {name} {opt}"}, given={**given, name: v})
+    return {"md": md, **c, "param": name, "lo": lo, "hi": hi, "step": step,
+            "max_step": max_step, "min_step": min_step, "max_steps": max_steps,
+            "max_period": max_period, "max_time": max_time, "sweep": sweep, "out": out}
+
+
 #: The commands whose command line :func:`check_command` checks, and how.
 COMMAND_CHECKS: dict[str, Callable[..., dict[str, Any]]] = {
     "plane": check_plane_args,
@@ -1241,6 +1335,8 @@ COMMAND_CHECKS: dict[str, Callable[..., dict[str, Any]]] = {
     "ssp": check_ssp_args,
     "paper": check_paper_args,
     "report": check_report_args,
+    "orbit": check_orbit_args,
+    "continue": check_continue_args,
 }
 
 

@@ -27,7 +27,7 @@ from typing import Any, Iterator, Sequence
 from ..settings import parse_settings
 from ..validate import format_bytes
 
-__all__ = ["add_fmu_arguments", "fmu_spec", "checked_settings", "stop_signals",
+__all__ = ["add_fmu_arguments", "SetAction", "fmu_spec", "checked_settings", "stop_signals",
            "describe_os_error", "internal_error"]
 
 
@@ -43,13 +43,20 @@ class _SetAction(argparse.Action):
         setattr(namespace, self.dest, d)
 
 
-def add_fmu_arguments(p: argparse.ArgumentParser) -> None:
-    """The FMU positional, ``--set`` and ``--observe`` (shared by sweep, plane, …)."""
+#: ``NAME=VALUE ...`` options accumulating into a dict (``--set``, ``--start``).
+SetAction = _SetAction
+
+
+def add_fmu_arguments(p: argparse.ArgumentParser, *, observe: bool = True) -> None:
+    """The FMU positional, ``--set`` and (unless ``observe`` is false) ``--observe``
+    (shared by sweep, plane, …)."""
     p.add_argument("fmu", metavar="FMU",
                    help="CombiningGear, SpurGearPair (target/fmu/<name>.fmu) or a path to a .fmu")
     p.add_argument("--set", dest="settings", nargs="+", action=_SetAction, default={},
                    metavar="NAME=VALUE",
                    help="set FMU variables by FMI name before initialization (repeatable)")
+    if not observe:
+        return
     p.add_argument("--observe", default="delta13", metavar="VAR",
                    help="observed variable, its rate is VAR_rate (default: delta13, or the "
                         "FMU's first recorded variable if it has no delta13, e.g. x)")
