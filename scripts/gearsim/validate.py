@@ -1300,7 +1300,7 @@ def check_continue_args(args, *, fmu_path: str | os.PathLike, limits: Limits | N
     width = abs(hi - lo)
     step = check_real("--step", args.step) if args.step is not None else width / 50
     max_step = check_real("--max-step", args.max_step) if args.max_step is not None \
-        else max(width / 10, step)
+        else max(width / 25, step)
     min_step = check_real("--min-step", args.min_step) if args.min_step is not None \
         else min(width * 1e-6, step)
     if not min_step <= step <= max_step:

@@ -27,6 +27,7 @@ LAYERS = (
     ("gearsim.paths", "gearsim.settings", "gearsim.atomic", "gearsim.fmilog", "gearsim.fmu",
      "gearsim.validate"),
     ("gearsim.compute",),
+    ("gearsim.orbits",),
     ("gearsim.store",),
     ("gearsim.distribute",),
     ("gearsim.coupling",),

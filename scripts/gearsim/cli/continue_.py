@@ -36,7 +36,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--min-step", type=float, default=None,
                    help="smallest step before a branch stops (default 1e-6·|END − START|)")
     p.add_argument("--max-step", type=float, default=None,
-                   help="largest step (default |END − START|/10)")
+                   help="largest step (default |END − START|/25)")
     p.add_argument("--max-steps", type=int, default=400, help="steps per branch at most")
     p.add_argument("--max-period", type=int, default=8,
                    help="follow doubled branches up to this period")

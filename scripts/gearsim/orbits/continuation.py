@@ -14,7 +14,8 @@ and the branch stops with the reason when h falls below ``h_min``.
 
 Between two points the events of :mod:`.bifurcations` are detected and each is located by
 bisection of the step s ∈ (0, h) along the same predictor (a corrector at each trial point)
-until the parameter is known to ``p_tol``. At a period doubling of a Period-k orbit the
+until the step is known to ``p_tol`` (an arclength, so the parameter is known at least as
+well, and at a fold, where p varies quadratically along the branch, much better). At a period doubling of a Period-k orbit the
 doubled branch starts at the PD point along the eigenvector v of μ = −1: a first point of
 Period 2k with v·(x − x*) = ε (a corrector from x* + εv, not the Period-k orbit since that
 one lies on the other side of the hyperplane's ε), checked to be no Period-k orbit, then
@@ -125,7 +126,7 @@ class Continuation:
         width = max(self.hi - self.lo, 1e-12)
         self.h0 = h0 if h0 is not None else width / 50
         self.h_min = h_min if h_min is not None else width * 1e-6
-        self.h_max = h_max if h_max is not None else width / 10
+        self.h_max = h_max if h_max is not None else width / 25
         self.tol, self.p_tol = tol, p_tol
         self.max_steps, self.max_period, self.switch = max_steps, max_period, switch
         self.jacobian = jacobian
@@ -134,6 +135,7 @@ class Continuation:
         self.deadline = deadline
         self._maps: dict[int, PoincareMap] = {}
         self.branches: list[Branch] = []
+        self._seen: list[Event] = []
         self.steps = 0
         self.step_seconds: list[float] = []
 
@@ -221,7 +223,12 @@ class Continuation:
                 return branch
             t0 = time.perf_counter()
             pt = self.correct(pm, prev.u + h * t, t)
-            if pt is None or float(pt.tangent @ t) < math.cos(math.radians(30)):
+            # A step of a doubled branch may land on the Period-k orbit it crosses at its
+            # period doubling (a fixed point of P²ᵏ too): such a step is refused like one that
+            # turns too far.
+            onto_k = pt is not None and branch.parent is not None and \
+                self._half_gap(pt) < 1e3 * self.tol
+            if pt is None or onto_k or float(pt.tangent @ t) < math.cos(math.radians(30)):
                 h *= 0.5
                 if h < self.h_min:
                     branch.stop_reason = (
@@ -233,18 +240,43 @@ class Continuation:
                 continue
             steps += 1
             self.steps += 1
+            rejoined = None
             if steps > skip_events:
                 for kind, idx in bif.events_between(prev.signature, pt.signature,
                                                     float(prev.tangent[-1]),
                                                     float(pt.tangent[-1]), prev.margins,
                                                     pt.margins):
                     ev = self.locate(branch, prev, t, h, kind, idx, pt)
+                    if kind in ("BP", "fold") and branch.parent is not None and \
+                            self._half_gap(ev.point) < 2 * self._half_gap(branch.points[0]):
+                        # A doubled branch ends where it meets the Period-k branch again (at
+                        # that branch's other period doubling): μ = +1 of P²ᵏ there.
+                        rejoined = ev.point
+                        break
+                    if not self.lo <= ev.point.p <= self.hi or self._seen_before(ev):
+                        continue
                     branch.events.append(ev)
                     if self.on_event is not None:
                         self.on_event(ev)
+            if rejoined is not None:
+                branch.points.append(rejoined)
+                if self.on_point is not None:
+                    self.on_point(branch, rejoined, h, time.perf_counter() - t0)
+                branch.stop_reason = (f"meets the Period-{branch.period // 2} branch at "
+                                      f"{self.param} = {rejoined.p:.9g} (its period doubling)")
+                return branch
             dt = time.perf_counter() - t0
             self.step_seconds.append(dt)
             inside = self.lo <= pt.p <= self.hi
+            if not inside and self.lo <= prev.p <= self.hi and pt.p != prev.p:
+                # The last step lands on the end of the range instead.
+                end = self.hi if pt.p > self.hi else self.lo
+                h_end = h * (end - prev.p) / (pt.p - prev.p)
+                last = self.correct(pm, prev.u + h_end * t, t) if h_end > self.h_min else None
+                if last is not None and self.lo - self.p_tol <= last.p <= self.hi + self.p_tol:
+                    branch.points.append(last)
+                    if self.on_point is not None:
+                        self.on_point(branch, last, h_end, dt)
             if inside:
                 branch.points.append(pt)
                 if self.on_point is not None:
@@ -257,6 +289,39 @@ class Continuation:
             t = pt.tangent
             prev = pt
 
+    @staticmethod
+    def _same_orbit(a: BranchPoint, b: BranchPoint, tol: float) -> bool:
+        """Two points of one period with the same orbit (section points equal up to a cyclic
+        shift) at the same parameter value, within ``tol``."""
+        if a.period != b.period or abs(a.p - b.p) > tol * (1.0 + abs(a.p)):
+            return False
+        sa, sb = a.path.section, b.path.section
+        scale = tol * (1.0 + float(np.max(np.abs(sa))))
+        return any(float(np.max(np.abs(sa - np.roll(sb, j, axis=0)))) <= scale
+                   for j in range(len(sb)))
+
+    def _seen_before(self, ev: Event) -> bool:
+        """True if ``ev`` was located before (on another branch or another pass): the same
+        type on the same orbit; else it is remembered."""
+        for old in self._seen:
+            if old.kind == ev.kind and self._same_orbit(old.point, ev.point, 1e-4):
+                return True
+        self._seen.append(ev)
+        return False
+
+    @staticmethod
+    def _half_gap(pt: BranchPoint) -> float:
+        """max |section[j] − section[j + k/2]|: how far a Period-k orbit is from a Period-k/2
+        one."""
+        k = len(pt.path.section)
+        if k % 2:
+            return math.inf
+        sec = pt.path.section
+        return float(np.max(np.abs(sec - np.roll(sec, k // 2, axis=0))))
+
+    def _switch_eps(self, pt: BranchPoint) -> float:
+        return self.switch_size * (1.0 + float(np.max(np.abs(pt.x))))
+
     def locate(self, branch: Branch, a: BranchPoint, t: np.ndarray, h: float, kind: str,
                idx: int, b: BranchPoint) -> Event:
         """Bisect the step from ``a`` (along ``t``) for the event ``kind`` seen between a and
@@ -267,12 +332,14 @@ class Continuation:
         origin = a.u
         lo, hi = 0.0, h
         near, best = a, b  # the last trial point on a's side, the first on b's side
+        failed = ""
         for _ in range(60):
-            if abs(best.p - near.p) <= self.p_tol or hi - lo <= 1e-3 * self.p_tol:
+            if hi - lo <= self.p_tol:  # arclength: at least the change in p
                 break
             mid = 0.5 * (lo + hi)
             pt = self.correct(pm, origin + mid * t, t, like=a.tangent)
             if pt is None:
+                failed = f"located to ±{abs(best.p - near.p):.1e} only (the corrector failed)"
                 break
             m = float(pt.margins[idx]) if kind == "grazing" else 0.0
             if bif.same_side(kind, idx, sa, pt.signature, dpa, float(pt.tangent[-1]), ma, m):
@@ -285,6 +352,8 @@ class Continuation:
             nc = len(lay.contacts)
             side = "+b (contact loss)" if idx < nc else "−b (back flank)"
             detail = f"{lay.contacts[idx % nc]} = {side}"
+        if failed:
+            detail = f"{detail}; {failed}" if detail else failed
         return Event(kind, best, bif.crossing_multiplier(kind, best.multipliers), branch.index,
                      detail)
 
@@ -299,29 +368,61 @@ class Continuation:
 
     def run(self, start: BranchPoint, direction: float) -> list[Branch]:
         """Follow the branch through ``start`` in the direction of increasing p (``direction``
-        > 0) or decreasing, then every doubled branch found, breadth first."""
+        > 0) or decreasing, then every doubled branch found."""
         t = start.tangent if start.tangent[-1] * direction >= 0 else -start.tangent
         start.tangent = t
         first = Branch(0, start.period, [start], [])
         self.branches.append(first)
-        queue: list[tuple[Branch, np.ndarray, int]] = [(first, t, 0)]
+        # Work items: ("follow", branch, tangent, steps without events) or ("switch",
+        # event, parent); a doubled branch is followed as soon as it is found, before the
+        # parent's next period doubling is tried, so that a doubled branch that ended at a
+        # period doubling (a bubble between two) is not started again from that end.
+        queue: list[tuple] = [("follow", first, t, 0)]
         while queue:
-            branch, tangent, skip = queue.pop(0)
-            self.follow(branch, tangent, skip_events=skip)
-            for ev in branch.events if self.switch else ():
-                if ev.kind != "PD" or 2 * branch.period > self.max_period:
-                    continue
+            item = queue.pop(0)
+            if item[0] == "switch":
+                _, ev, parent = item
                 if self._out_of_time():
-                    break
-                new = self.switch_at(ev, branch)
+                    continue
+                other = self._rejoined_at(ev)
+                if other is not None:
+                    ev.detail = (ev.detail + "; " if ev.detail else "") + \
+                        f"the other end of branch {other}"
+                    continue
+                new = self.switch_at(ev, parent)
                 if new is not None:
                     self.branches.append(new)
-                    queue.append((new, new.points[-1].tangent, 2))
                     if self.on_point is not None:
                         self.on_point(new, new.points[0], 0.0, 0.0)
+                    # Depth first for the new branch: it is followed before the parent's
+                    # other period doublings are tried (one of them may be its other end).
+                    queue.insert(0, ("follow", new, new.points[-1].tangent, 2))
+                continue
+            _, branch, tangent, skip = item
+            self.follow(branch, tangent, skip_events=skip)
+            for ev in branch.events if self.switch else ():
+                if ev.kind == "PD" and 2 * branch.period <= self.max_period:
+                    queue.append(("switch", ev, branch))
+        for branch in self.branches:
             if self.on_branch is not None:
                 self.on_branch(branch)
         return self.branches
+
+    def _rejoined_at(self, ev: Event) -> int | None:
+        """The doubled branch that ended at the period doubling ``ev`` (None if none did)."""
+        pd = ev.point
+        k = pd.period
+        eps = 20 * self._switch_eps(pd)
+        for b in self.branches:
+            end = b.points[-1]
+            if b.period != 2 * k or not b.stop_reason.startswith("meets") or \
+                    abs(end.p - pd.p) > 1e-3 * (1.0 + abs(pd.p)):
+                continue
+            half = end.path.section[:k]
+            if any(float(np.max(np.abs(half - np.roll(pd.path.section, j, axis=0)))) <= eps
+                   for j in range(k)):
+                return b.index
+        return None
 
     def switch_at(self, ev: Event, parent: Branch) -> Branch | None:
         """The first point of the doubled branch at the PD point ``ev`` (None, with a note in
@@ -334,7 +435,7 @@ class Continuation:
         k2 = 2 * parent.period
         pm2 = self.pmap(k2)
         pmk = self.pmap(parent.period)
-        eps = self.switch_size * (1.0 + float(np.max(np.abs(pd.x))))
+        eps = self._switch_eps(pd)
         normal = np.append(v, 0.0)
         for scale in (1.0, 4.0, 0.25):
             e = eps * scale

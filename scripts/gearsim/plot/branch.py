@@ -79,5 +79,5 @@ def plot_branch(branch_csv: str | os.PathLike, bifurcations_csv: str | os.PathLi
         ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    atomic.save_figure(fig, png, dpi=130)
+    atomic.save_figure(fig, png, format="png", dpi=130)
     plt.close(fig)
