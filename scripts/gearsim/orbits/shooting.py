@@ -305,7 +305,7 @@ def newton(pmap: PoincareMap, x0: Sequence[float], params: Mapping[str, Any] | N
         x = xt
         if on_iteration is not None:
             on_iteration(it + 1, res, lam)
-    raise NewtonFailure(f"{max_iter} iterations", res, max_iter, x, tol)
+    raise NewtonFailure(f"iteration limit {max_iter} reached", res, max_iter, x, tol)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -36,8 +36,8 @@ def plot_branch(branch_csv: str | os.PathLike, bifurcations_csv: str | os.PathLi
     fig, ax = plt.subplots(figsize=(9, 5.5))
     if sweep is not None:
         samples = read_rows(pathlib.Path(sweep) / "sweep.csv")
-        ax.plot([float(r["value"]) for r in samples], [float(r["y"]) for r in samples], ",",
-                color="0.55", alpha=0.6, zorder=1)
+        ax.plot([float(r["value"]) for r in samples], [float(r["y"]) for r in samples], ".",
+                ms=3, color="0.6", alpha=0.6, zorder=1)
     lines: dict[tuple[int, int], list[tuple[float, float, bool, int]]] = defaultdict(list)
     for r in rows:
         lines[int(r["branch"]), int(r["sample"])].append(
