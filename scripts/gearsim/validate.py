@@ -72,7 +72,7 @@ __all__ = [
     "add_size_option", "check_block", "check_plane_args", "check_sweep_args", "check_plane",
     "check_command", "COMMAND_CHECKS", "check_sweep", "check_values", "check_couple_args",
     "check_ssp_args", "check_paper_args", "check_report_args", "check_orbit_args",
-    "check_continue_args", "check_param_range",
+    "check_continue_args", "check_param_range", "check_curves_args",
     "INT32_MIN", "INT32_MAX", "MIN_RECORD",
 ]
 
@@ -756,6 +756,9 @@ RESULTS: dict[str, Results] = {
     "continue": Results(("branch.csv", "bifurcations.csv", "branch.png", "meta.json"),
                         lambda f: _meta_command(f, "meta.json", "continue")
                         and (f / "meta.json").is_file()),
+    "curves": Results(("curves.csv", "curves.png", "meta.json"),
+                      lambda f: _meta_command(f, "meta.json", "curves")
+                      and (f / "meta.json").is_file()),
     "paper": Results(("meta.json", "index.html", "index.md"),
                      lambda f: _meta_command(f, "meta.json", "paper")
                      or (f / "index.html").is_file()),
@@ -1327,6 +1330,50 @@ def check_continue_args(args, *, fmu_path: str | os.PathLike, limits: Limits | N
             "max_period": max_period, "max_time": max_time, "sweep": sweep, "out": out}
 
 
+def check_curves_args(args, *, fmu_path: Any = None, limits: Limits | None = None
+                      ) -> dict[str, Any]:
+    """Every input of ``gear curves``: --from a completed continuation (its meta.json, its
+    FMU still there), --param2 NAME:END (a Real parameter of that FMU other than the
+    continued one, END in its range, through the FMU's own check), --steps, --types,
+    --plane (a plane's folder over the same two parameters), --max-time, the output folder."""
+    import json
+
+    src = pathlib.Path(str(args.source))
+    try:
+        meta = json.loads((src / "meta.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        meta = None
+    if not isinstance(meta, dict) or meta.get("command") != "continue" or \
+            meta.get("status") != "complete":
+        raise UsageError("--from", args.source, "the folder of a completed `gear continue` "
+                                                "(its meta.json)")
+    md = read_description(meta.get("fmu", ""), "--from (its FMU)")
+    name, sep, end_text = str(args.param2).partition(":")
+    name = name.strip()
+    if not sep or not name:
+        raise UsageError("--param2", args.param2, "NAME:END, e.g. Fa:0.3")
+    var = find_variable(md, name, "--param2", to_set=True)
+    if var.type != "Real" or name == meta.get("param"):
+        raise UsageError("--param2", args.param2, f"a Real parameter other than the "
+                                                  f"continued {meta.get('param')}")
+    end = check_value(md, var, end_text, f"--param2 {name} END")
+    steps = check_count("--steps", args.steps, low=1, high=100000)
+    types = tuple(t.strip() for t in str(args.types).split(","))
+    if not types or any(t not in ("PD", "fold") for t in types):
+        raise UsageError("--types", args.types, "PD, fold or PD,fold")
+    if getattr(args, "max_time", None) is not None:
+        check_real("--max-time", args.max_time)
+    plane = getattr(args, "plane", None)
+    if plane is not None:
+        pl = pathlib.Path(plane)
+        if not (pl / "plane.nc").is_file():
+            raise UsageError("--plane", plane, "the folder of a completed plane (plane.nc)")
+    out = check_destination(args.out, "curves")
+    check_instance(meta["fmu"], [{**meta.get("settings", {}), name: end}], md=md,
+                   subjects={name: f"--param2 {name} END"})
+    return {"md": md, "param2": name, "end": end, "steps": steps, "types": types, "out": out}
+
+
 #: The commands whose command line :func:`check_command` checks, and how.
 COMMAND_CHECKS: dict[str, Callable[..., dict[str, Any]]] = {
     "plane": check_plane_args,
@@ -1337,6 +1384,7 @@ COMMAND_CHECKS: dict[str, Callable[..., dict[str, Any]]] = {
     "report": check_report_args,
     "orbit": check_orbit_args,
     "continue": check_continue_args,
+    "curves": check_curves_args,
 }
 
 

@@ -2,7 +2,7 @@
 
 Subcommands: ``sweep`` (bifurcation diagram with λ₁), ``plane`` (parameter-plane cell map),
 ``orbit`` (a Period-k orbit by Newton shooting), ``continue`` (a branch of them with its
-bifurcations),
+bifurcations), ``curves`` (its PD and fold points in a second parameter),
 ``paper`` (figure presets), ``couple`` (a drivetrain run-up co-simulated with motor and load
 FMUs), ``ssp`` (write that drivetrain as an SSP file) and ``report`` (the index page of a
 results folder). Run ``./scripts/gear SUBCOMMAND --help``.
@@ -20,7 +20,7 @@ from typing import Sequence
 
 from ..settings import UsageError
 from ..validate import EXIT_USAGE, add_size_option, check_command
-from . import continue_, couple, orbit, paper, plane, report, sweep
+from . import continue_, couple, curves, orbit, paper, plane, report, sweep
 from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
 
 __all__ = ["main", "build_parser"]
@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     report.register(sub)
     orbit.register(sub)
     continue_.register(sub)
+    curves.register(sub)
     return ap
 
 

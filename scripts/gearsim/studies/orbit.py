@@ -190,7 +190,8 @@ def continue_to_dir(fmu_spec, out: pathlib.Path, *, param: str, lo: float, hi: f
                              for b in cont.branches],
                 "bifurcations": [{"type": e.kind, "value": e.point.p, "period": e.point.period,
                                   "multiplier": [e.multiplier.real, e.multiplier.imag],
-                                  "branch": e.branch, "detail": e.detail}
+                                  "branch": e.branch, "detail": e.detail,
+                                  "state": [float(v) for v in e.point.x]}
                                  for b in cont.branches for e in b.events],
                 "steps": cont.steps, "evaluations": cont.evaluations,
                 "elapsed_s": round(elapsed, 3),
