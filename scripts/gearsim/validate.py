@@ -1333,7 +1333,7 @@ def check_continue_args(args, *, fmu_path: str | os.PathLike, limits: Limits | N
 def check_curves_args(args, *, fmu_path: Any = None, limits: Limits | None = None
                       ) -> dict[str, Any]:
     """Every input of ``gear curves``: --from a completed continuation (its meta.json, its
-    FMU still there), --param2 NAME:END (a Real parameter of that FMU other than the
+    FMU still there), --param2 NAME:END or NAME:LOW:HIGH (a Real parameter of that FMU other than the
     continued one, END in its range, through the FMU's own check), --steps, --types,
     --plane (a plane's folder over the same two parameters), --max-time, the output folder."""
     import json
@@ -1348,15 +1348,15 @@ def check_curves_args(args, *, fmu_path: Any = None, limits: Limits | None = Non
         raise UsageError("--from", args.source, "the folder of a completed `gear continue` "
                                                 "(its meta.json)")
     md = read_description(meta.get("fmu", ""), "--from (its FMU)")
-    name, sep, end_text = str(args.param2).partition(":")
-    name = name.strip()
-    if not sep or not name:
-        raise UsageError("--param2", args.param2, "NAME:END, e.g. Fa:0.3")
+    parts = str(args.param2).split(":")
+    name = parts[0].strip()
+    if len(parts) not in (2, 3) or not name:
+        raise UsageError("--param2", args.param2, "NAME:END or NAME:LOW:HIGH, e.g. Fa:0.3")
     var = find_variable(md, name, "--param2", to_set=True)
     if var.type != "Real" or name == meta.get("param"):
         raise UsageError("--param2", args.param2, f"a Real parameter other than the "
                                                   f"continued {meta.get('param')}")
-    end = check_value(md, var, end_text, f"--param2 {name} END")
+    ends = [check_value(md, var, t, f"--param2 {name} END") for t in parts[1:]]
     steps = check_count("--steps", args.steps, low=1, high=100000)
     types = tuple(t.strip() for t in str(args.types).split(","))
     if not types or any(t not in ("PD", "fold") for t in types):
@@ -1369,9 +1369,10 @@ def check_curves_args(args, *, fmu_path: Any = None, limits: Limits | None = Non
         if not (pl / "plane.nc").is_file():
             raise UsageError("--plane", plane, "the folder of a completed plane (plane.nc)")
     out = check_destination(args.out, "curves")
-    check_instance(meta["fmu"], [{**meta.get("settings", {}), name: end}], md=md,
-                   subjects={name: f"--param2 {name} END"})
-    return {"md": md, "param2": name, "end": end, "steps": steps, "types": types, "out": out}
+    for end in ends:
+        check_instance(meta["fmu"], [{**meta.get("settings", {}), name: end}], md=md,
+                       subjects={name: f"--param2 {name} END"})
+    return {"md": md, "param2": name, "ends": ends, "steps": steps, "types": types, "out": out}
 
 
 #: The commands whose command line :func:`check_command` checks, and how.

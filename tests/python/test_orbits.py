@@ -252,3 +252,50 @@ def test_continue_refuses_bad_options(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# Two parameters
+# ------------------------------------------------------------------------------------------------
+
+
+def test_the_pd_curve_in_two_parameters_is_the_p1_p2_boundary(spur):
+    from gearsim.orbits.curves import trace_curve
+
+    settings = {"Fa": 0.2}
+    c = _continue(spur, 0.7, 0.85, settings, switch=False)
+    pd = [e for e in c.branches[0].events if e.kind == "PD"][0]
+    curve = trace_curve(c.pmap(1), "PD", "omega", "Fa", pd.point.x, pd.point.p, 0.2, 0.3,
+                        steps=4)
+    assert curve.stop_reason == "reached Fa = 0.3" and len(curve.points) == 5
+    omegas = [p.a for p in curve.points]
+    assert omegas == sorted(omegas, reverse=True)  # 0.7946 at Fa = 0.2 … 0.6460 at 0.3
+    for p in curve.points[1::2]:
+        assert abs(p.multiplier + 1) < 1e-6
+        sw = orbit_diagram(spur, "omega", [p.a - 0.01, p.a + 0.01], n=64, Ttr=500,
+                           settings={"Fa": p.b}, lyapunov=0, u0=None)
+        assert [q.classification.period for q in sw] == [1, 2], (p.a, p.b)
+
+
+def test_curves_command_writes_its_files(tmp_path, capsys):
+    cont = tmp_path / "cont"
+    assert main(["continue", str(SPUR), "--set", "Fa=0.2", "--param", "omega:0.7:0.85",
+                 "--no-switch", "--quiet", "--out", str(cont)]) == 0
+    out = tmp_path / "curves"
+    assert main(["curves", "--from", str(cont), "--param2", "Fa:0.25", "--steps", "2",
+                 "--quiet", "--out", str(out)]) == 0
+    rows = (out / "curves.csv").read_text().splitlines()
+    assert rows[0] == "type,x,y,curve,period,multiplier_re,multiplier_im"
+    assert len(rows) == 4 and all(r.startswith("PD,") for r in rows[1:])
+    assert (out / "curves.png").is_file()
+    for argv, message in ((["--param2", "omega:1"], "a Real parameter other than the "
+                                                    "continued omega"),
+                          (["--param2", "Fa"], "NAME:END"),
+                          (["--param2", "Fa:0.3", "--types", "NS"], "--types: NS")):
+        with pytest.raises(SystemExit) as e:
+            main(["curves", "--from", str(cont), *argv, "--out", str(tmp_path / "x")])
+        assert e.value.code == 2 and message in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["curves", "--from", str(tmp_path), "--param2", "Fa:0.3", "--out",
+              str(tmp_path / "x")])
+    assert "completed `gear continue`" in capsys.readouterr().err

@@ -23,7 +23,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--from", dest="source", required=True, metavar="DIR",
                    help="the folder of a completed `gear continue`")
     p.add_argument("--param2", required=True, metavar="NAME:END",
-                   help="the second parameter and where to continue it to, e.g. Fa:0.3")
+                   help="the second parameter and where to continue it to, e.g. Fa:0.3; "
+                        "NAME:LOW:HIGH continues each point both ways")
     p.add_argument("--steps", type=int, default=20, help="steps in the second parameter")
     p.add_argument("--types", default="PD,fold", help="which points: PD, fold or PD,fold")
     p.add_argument("--plane", default=None, metavar="DIR",
@@ -42,9 +43,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the ``curves`` subcommand from parsed arguments."""
     from ..studies.curves import curves_to_dir
 
-    name, _, end = args.param2.partition(":")
+    name, *ends = args.param2.split(":")
     curves_to_dir(pathlib.Path(args.source), pathlib.Path(args.out), param2=name.strip(),
-                  end=float(end), steps=args.steps,
+                  ends=[float(e) for e in ends], steps=args.steps,
                   types=tuple(t.strip() for t in args.types.split(",")), plane=args.plane,
                   max_time=args.max_time, title=args.title, quiet=args.quiet)
     return 0

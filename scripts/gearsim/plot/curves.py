@@ -70,5 +70,5 @@ def plot_curves(curves_csv: str | os.PathLike, png: str | os.PathLike, *, x_name
     if title:
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    atomic.save_figure(fig, png, format="png", dpi=130)
+    atomic.save_figure(fig, png, format="png", dpi=130, bbox_inches="tight")
     plt.close(fig)

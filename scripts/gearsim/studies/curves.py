@@ -23,13 +23,14 @@ __all__ = ["CURVE_COLUMNS", "curves_to_dir"]
 CURVE_COLUMNS = ("type", "x", "y", "curve", "period", "multiplier_re", "multiplier_im")
 
 
-def curves_to_dir(source: pathlib.Path, out: pathlib.Path, *, param2: str, end: float,
+def curves_to_dir(source: pathlib.Path, out: pathlib.Path, *, param2: str,
+                  ends: list[float],
                   steps: int = 20, types: tuple[str, ...] = ("PD", "fold"),
                   fmu_spec: Any = None, plane: str | os.PathLike | None = None,
                   max_time: float | None = None, title: str | None = None,
                   quiet: bool = False) -> list:
     """Continue every PD and fold point (``types``) of the continuation in ``source`` (its
-    meta.json) in ``param2`` from its value there to ``end``; write ``out/curves.csv``
+    meta.json) in ``param2`` from its value there to each of ``ends`` (one or two); write ``out/curves.csv``
     (``type,x,y,curve,period,multiplier_re,multiplier_im``: x the continuation's parameter, y
     ``param2``), ``out/curves.png`` (over the plane in ``plane`` if given) and
     ``out/meta.json``."""
@@ -48,7 +49,8 @@ def curves_to_dir(source: pathlib.Path, out: pathlib.Path, *, param2: str, end: 
         b0 = float(settings.get(param2, g.variables[param2].start))
         maps: dict[int, PoincareMap] = {}
         events = [e for e in meta_in["bifurcations"] if e["type"] in types and "state" in e]
-        for i, e in enumerate(events):
+        jobs = [(e, end) for e in events for end in ends]
+        for i, (e, end) in enumerate(jobs):
             if deadline is not None and time.monotonic() > deadline:
                 break
             k = int(e["period"])
@@ -56,7 +58,7 @@ def curves_to_dir(source: pathlib.Path, out: pathlib.Path, *, param2: str, end: 
 
             def on_point(curve, pt, _i=i):
                 if not quiet:
-                    print(f"[curve {_i + 1}/{len(events)}] {curve.kind} P{curve.period} "
+                    print(f"[curve {_i + 1}/{len(jobs)}] {curve.kind} P{curve.period} "
                           f"{param} = {pt.a:.8g}  {param2} = {pt.b:.6g}  μ = "
                           f"{pt.multiplier.real:+.6f}  ({pt.iterations} it)", flush=True)
 
@@ -66,8 +68,9 @@ def curves_to_dir(source: pathlib.Path, out: pathlib.Path, *, param2: str, end: 
                             if deadline is not None else None)
             curves.append(c)
             if not quiet:
-                print(f"gear curves: {e['type']} curve from {param} = {e['value']:.6g}: "
-                      f"{len(c.points)} points, {c.stop_reason}", flush=True)
+                print(f"gear curves: {e['type']} curve from {param} = {e['value']:.6g} "
+                      f"towards {param2} = {end:g}: {len(c.points)} points, "
+                      f"{c.stop_reason}", flush=True)
         rows = [r for j, c in enumerate(curves) for r in curve_rows(c, j)]
         part = out / "curves.csv.part"
         f = atomic.PartFile(out / "curves.csv", newline="")
@@ -79,7 +82,7 @@ def curves_to_dir(source: pathlib.Path, out: pathlib.Path, *, param2: str, end: 
             f.close()
         elapsed = time.perf_counter() - t0
         meta = {"command": "curves", "argv": sys.argv, "from": str(source), "fmu": str(g.path),
-                "settings": dict(settings), "x": param, "y": param2, "y_range": [b0, end],
+                "settings": dict(settings), "x": param, "y": param2, "y_from": b0, "y_to": list(ends),
                 "steps": steps, "types": list(types),
                 "curves": [{"type": c.kind, "period": c.period, "points": len(c.points),
                             "stop_reason": c.stop_reason} for c in curves],
