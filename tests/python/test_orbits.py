@@ -299,3 +299,53 @@ def test_curves_command_writes_its_files(tmp_path, capsys):
         main(["curves", "--from", str(tmp_path), "--param2", "Fa:0.3", "--out",
               str(tmp_path / "x")])
     assert "completed `gear continue`" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------------
+# CombiningGear (the complete state: state[1] … state[22])
+# ------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def gear():
+    if not GEAR.is_file():
+        pytest.fail(f"{GEAR} not found: run ./scripts/package first", pytrace=False)
+    g = GearFMU(GEAR, instance_name="orbits-gear")
+    if "state[1]" not in g.variables:
+        g.close()
+        pytest.skip("this CombiningGear has no state[i] start values")
+    yield g
+    g.close()
+
+
+def _gear_orbit(g, settings, transient, jacobian="auto"):
+    pm = PoincareMap(g, settings, 1, jacobian=jacobian)
+    g.reset(settings)
+    g.advance(transient)
+    return pm, newton(pm, pm.read(), tol=1e-10)
+
+
+def test_the_symmetric_period1_at_the_defaults_is_unstable_across_the_symmetric_subspace(gear):
+    pm, orbit = _gear_orbit(gear, {}, 1500)
+    labels = pm.layout.labels
+    i13, i23 = labels.index("delta13"), labels.index("delta23")
+    # On the symmetric subspace: Δ13 = Δ23.
+    assert orbit.x[i13] == pytest.approx(orbit.x[i23], abs=1e-9)
+    mu = orbit.multipliers[0]
+    assert abs(mu.imag) < 1e-9 and mu.real > 1.0, orbit.multipliers[:4]
+    assert not orbit.stable
+    v = orbit.leading_vector.real
+    # Antisymmetric: Δ13 and Δ23 (and their rates) opposite.
+    assert abs(v[i13]) > 0.05 * np.max(np.abs(v))
+    assert v[i13] == pytest.approx(-v[i23], rel=1e-4, abs=1e-9)
+    j13, j23 = labels.index("delta13_rate"), labels.index("delta23_rate")
+    assert v[j13] == pytest.approx(-v[j23], rel=1e-4, abs=1e-9)
+    # Every other multiplier inside the unit circle: unstable only across the subspace.
+    assert np.all(np.abs(orbit.multipliers[1:]) < 1.0)
+
+
+def test_a_stable_period1_at_omega_1_9_en_1(gear):
+    _, orbit = _gear_orbit(gear, {"omega": 1.9, "En": 1.0}, 1000)
+    assert orbit.residual <= 1e-10 and orbit.stable
+    # The slow modes: the leading multiplier is close to the unit circle (λ₁ ≈ −9·10⁻⁴).
+    assert 0.98 < abs(orbit.multipliers[0]) < 1.0

@@ -16,16 +16,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 import numpy as np
 
 from .shooting import PoincareMap
 
-__all__ = ["CurvePoint", "Curve", "trace_curve", "test_function"]
+__all__ = ["CurvePoint", "Curve", "trace_curve", "psi_value", "curve_rows"]
 
 
-def test_function(kind: str, monodromy: np.ndarray) -> tuple[float, complex]:
+def psi_value(kind: str, monodromy: np.ndarray) -> tuple[float, complex]:
     """(ψ, μ): μ the multiplier nearest −1 (``PD``) or +1 (``fold``), ψ = Re μ ± 1."""
     mus = np.linalg.eigvals(monodromy)
     target = -1.0 if kind == "PD" else 1.0
@@ -62,7 +62,7 @@ def _solve(pm: PoincareMap, kind: str, pa: str, pb: str, x: np.ndarray, a: float
         except Exception:  # noqa: BLE001 - the FMU failed: too far off
             return None
         g = px - z[:-1]
-        psi, mu = test_function(kind, m)
+        psi, mu = psi_value(kind, m)
         if not (np.all(np.isfinite(g)) and math.isfinite(psi)):
             return None
         res = max(float(np.max(np.abs(g))), abs(psi))
@@ -80,7 +80,7 @@ def _solve(pm: PoincareMap, kind: str, pa: str, pb: str, x: np.ndarray, a: float
                 _, mj = pm.with_jacobian(zj[:-1], {pa: float(zj[-1]), pb: b})
             except Exception:  # noqa: BLE001
                 return None
-            dpsi[j] = (test_function(kind, mj)[0] - psi) / h
+            dpsi[j] = (psi_value(kind, mj)[0] - psi) / h
         jac = np.zeros((n + 1, n + 1))
         jac[:n, :n] = m - np.eye(n)
         jac[:n, n] = ga
@@ -150,7 +150,3 @@ def curve_rows(curve: Curve, index: int) -> list[dict[str, Any]]:
     return [{"type": curve.kind, "x": p.a, "y": p.b, "curve": index, "period": curve.period,
              "multiplier_re": p.multiplier.real, "multiplier_im": p.multiplier.imag}
             for p in curve.points]
-
-
-def settings_with(settings: Mapping[str, Any], **extra: Any) -> dict[str, Any]:
-    return {**dict(settings), **extra}
