@@ -349,3 +349,32 @@ def test_a_stable_period1_at_omega_1_9_en_1(gear):
     assert orbit.residual <= 1e-10 and orbit.stable
     # The slow modes: the leading multiplier is close to the unit circle (λ₁ ≈ −9·10⁻⁴).
     assert 0.98 < abs(orbit.multipliers[0]) < 1.0
+
+
+# ------------------------------------------------------------------------------------------------
+# The FMU's monodromy outputs against difference quotients of the map
+# ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("which, settings, transient", [
+    ("spur", {"omega": 0.8}, 300),                 # in contact
+    ("spur", {"omega": 0.95}, 300),                # the contact-losing orbit
+    ("spur", {"omega": 1.2, "Fa": 0.2}, 300),      # chaotic: a point on the attractor
+    ("gear", {"omega": 1.9, "En": 1.0}, 500),
+    ("gear", {}, 500),
+])
+def test_monodromy_outputs_agree_with_difference_quotients(request, which, settings,
+                                                           transient):
+    g = request.getfixturevalue(which)
+    if "monodromy[1,1]" not in g.variables:
+        pytest.skip(f"this {g.path.stem} has no monodromy outputs")
+    fmu = PoincareMap(g, settings, 1, jacobian="fmu")
+    fd = PoincareMap(g, settings, 1, jacobian="central")
+    g.reset(settings)
+    g.advance(transient)
+    x = fmu.read()
+    px1, m1 = fmu.with_jacobian(x)
+    px2, m2 = fd.with_jacobian(x)
+    np.testing.assert_allclose(px1, px2, rtol=0, atol=1e-12)  # the map itself unchanged
+    scale = np.max(np.abs(m2))
+    assert np.max(np.abs(m1 - m2)) <= 1e-5 * scale, np.max(np.abs(m1 - m2)) / scale
