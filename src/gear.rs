@@ -8,7 +8,7 @@ use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH}
 use crate::ensemble::Ensemble;
 use crate::model::{
     integral, state, Excitation, GearParameters, IntegralSystem, Loads, PairSystem, ReducedGear,
-    Snapshot, TangentSystem, NA, NY,
+    Snapshot, TangentSystem, NA, NX, NY,
 };
 use crate::model_table;
 use crate::slave::{Codec, Reader, Slave, SlaveError, Writer};
@@ -132,19 +132,19 @@ model_table! {
     }
     @ 50 {
         Delta13 = real_output("delta13", Some(0.0), None, "Dimensionless deflection of mesh 1-3 along its line of action, delta13/bc"),
-            get |s| s.engine.z[state::D13], field |s| s.start_delta[0];
+            get |s| s.engine.z[state::D13], field |s| s.start[state::D13];
     }
     @ 52 {
         Delta23 = real_output("delta23", Some(0.0), None, "Dimensionless deflection of mesh 2-3, delta23/bc"),
-            get |s| s.engine.z[state::D23], field |s| s.start_delta[1];
+            get |s| s.engine.z[state::D23], field |s| s.start[state::D23];
     }
     @ 51 {
         Delta13Rate = real_output("delta13_rate", Some(0.0), None, "d(delta13)/d(tau), tau = omega_n t"),
-            get |s| s.engine.z[state::D13_RATE], field |s| s.start_rate[0];
+            get |s| s.engine.z[state::D13_RATE], field |s| s.start[state::D13_RATE];
     }
     @ 53 {
         Delta23Rate = real_output("delta23_rate", Some(0.0), None, "d(delta23)/d(tau)"),
-            get |s| s.engine.z[state::D23_RATE], field |s| s.start_rate[1];
+            get |s| s.engine.z[state::D23_RATE], field |s| s.start[state::D23_RATE];
         #[checked] F13 = real_output("F13", None, Some("N"), "Mesh force of mesh 1-3"),
             snap |p| p.force[0];
         #[checked] F23 = real_output("F23", None, Some("N"), "Mesh force of mesh 2-3"),
@@ -220,6 +220,56 @@ model_table! {
         ExcitationWork = real_output("excitation_work", None, Some("J"), "Work of the mesh stiffness variation and transmission error on the meshes since initialization, integral of sum_k (1/2 dk_k/dt f(delta_k)^2 - F_k de_k/dt) dt (with energy_balance; else 0)"),
             get |s| s.integral(integral::EXCITATION);
     }
+    // The 22 oscillatory states by number, in the order of `crate::model::state`: one
+    // settable start vector for shooting. `state[10]`, `state[11]`, `state[21]` and
+    // `state[22]` share their start value (one field) with delta13, delta23, delta13_rate
+    // and delta23_rate: two names of one value, so a set of either is never in conflict.
+    @ 10001 {
+        State1 = real_output("state[1]", Some(0.0), None, "Oscillatory state 1: bearing translation x of pinion 1 in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[0], field |s| s.start[0];
+        State2 = real_output("state[2]", Some(0.0), None, "Oscillatory state 2: bearing translation y of pinion 1 in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[1], field |s| s.start[1];
+        State3 = real_output("state[3]", Some(0.0), None, "Oscillatory state 3: bearing translation z of pinion 1 in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[2], field |s| s.start[2];
+        State4 = real_output("state[4]", Some(0.0), None, "Oscillatory state 4: bearing translation x of pinion 2 in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[3], field |s| s.start[3];
+        State5 = real_output("state[5]", Some(0.0), None, "Oscillatory state 5: bearing translation y of pinion 2 in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[4], field |s| s.start[4];
+        State6 = real_output("state[6]", Some(0.0), None, "Oscillatory state 6: bearing translation z of pinion 2 in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[5], field |s| s.start[5];
+        State7 = real_output("state[7]", Some(0.0), None, "Oscillatory state 7: bearing translation x of the gear in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[6], field |s| s.start[6];
+        State8 = real_output("state[8]", Some(0.0), None, "Oscillatory state 8: bearing translation y of the gear in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[7], field |s| s.start[7];
+        State9 = real_output("state[9]", Some(0.0), None, "Oscillatory state 9: bearing translation z of the gear in units of bc; its start value may be set before initialization"),
+            get |s| s.engine.z[8], field |s| s.start[8];
+        State10 = real_output("state[10]", Some(0.0), None, "Oscillatory state 10: delta13/bc (the same value as delta13; setting either sets both); its start value may be set before initialization"),
+            get |s| s.engine.z[9], field |s| s.start[9];
+        State11 = real_output("state[11]", Some(0.0), None, "Oscillatory state 11: delta23/bc (the same value as delta23; setting either sets both); its start value may be set before initialization"),
+            get |s| s.engine.z[10], field |s| s.start[10];
+        State12 = real_output("state[12]", Some(0.0), None, "Oscillatory state 12: d(state[1])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[11], field |s| s.start[11];
+        State13 = real_output("state[13]", Some(0.0), None, "Oscillatory state 13: d(state[2])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[12], field |s| s.start[12];
+        State14 = real_output("state[14]", Some(0.0), None, "Oscillatory state 14: d(state[3])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[13], field |s| s.start[13];
+        State15 = real_output("state[15]", Some(0.0), None, "Oscillatory state 15: d(state[4])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[14], field |s| s.start[14];
+        State16 = real_output("state[16]", Some(0.0), None, "Oscillatory state 16: d(state[5])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[15], field |s| s.start[15];
+        State17 = real_output("state[17]", Some(0.0), None, "Oscillatory state 17: d(state[6])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[16], field |s| s.start[16];
+        State18 = real_output("state[18]", Some(0.0), None, "Oscillatory state 18: d(state[7])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[17], field |s| s.start[17];
+        State19 = real_output("state[19]", Some(0.0), None, "Oscillatory state 19: d(state[8])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[18], field |s| s.start[18];
+        State20 = real_output("state[20]", Some(0.0), None, "Oscillatory state 20: d(state[9])/d(tau); its start value may be set before initialization"),
+            get |s| s.engine.z[19], field |s| s.start[19];
+        State21 = real_output("state[21]", Some(0.0), None, "Oscillatory state 21: d(delta13)/d(tau) (the same value as delta13_rate; setting either sets both); its start value may be set before initialization"),
+            get |s| s.engine.z[20], field |s| s.start[20];
+        State22 = real_output("state[22]", Some(0.0), None, "Oscillatory state 22: d(delta23)/d(tau) (the same value as delta23_rate; setting either sets both); its start value may be set before initialization"),
+            get |s| s.engine.z[21], field |s| s.start[21];
+    }
     recorder |s| s.engine, @ 1001, names RECORDER_NAMES, descriptions [
         "delta13 at Poincare sample k of the last doStep (k <= poincare_count)",
         "delta13_rate at Poincare sample k of the last doStep",
@@ -264,8 +314,10 @@ pub struct GearSlave {
     params: GearParameters,
     loads: Loads,
     numerics: Numerics,
-    start_delta: [f64; 2],
-    start_rate: [f64; 2],
+    /// Start values of the 22 oscillatory states (dimensionless, in the order of
+    /// [`crate::model::state`]): `state[i]` is `start[i - 1]`, and `delta13`,
+    /// `delta13_rate`, `delta23`, `delta23_rate` name four of them too.
+    start: [f64; NX],
     /// Reference state (dimensionless; see [`crate::model::state`]), perturbation,
     /// Lyapunov sums, stepper and recorder.
     engine: Engine<NY, NA>,
@@ -363,8 +415,7 @@ impl GearSlave {
             params,
             loads,
             numerics: Numerics::default(),
-            start_delta: [0.0; 2],
-            start_rate: [0.0; 2],
+            start: [0.0; NX],
             engine,
             model,
             initialized: false,
@@ -410,7 +461,7 @@ impl GearSlave {
     }
 
     fn start_state(&mut self) {
-        let y0 = self.model.rest_state(self.start_delta, self.start_rate);
+        let y0 = self.model.start_state(&self.start);
         self.engine = Engine::new(&y0, self.numerics.method(), self.numerics.d0);
         self.ensemble = self.start_ensemble();
     }

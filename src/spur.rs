@@ -57,6 +57,14 @@ model_table! {
         MeshPeriod = calc_param("mesh_period", Some("s"), Tunable, "One mesh period 2 pi/Omega (time unit: inverse natural frequency)"),
             get |s| TAU / s.model.omega;
     }
+    // The oscillatory states by number, as CombiningGear's `state[i]`: the same start
+    // values as x and x_rate (one field each; setting either name sets both).
+    @ 10001 {
+        State1 = real_output("state[1]", Some(0.0), None, "Oscillatory state 1: x (the same value as x; setting either sets both); its start value may be set before initialization"),
+            get |s| s.engine.z[0], field |s| s.start[0];
+        State2 = real_output("state[2]", Some(0.0), None, "Oscillatory state 2: dx/dtau (the same value as x_rate; setting either sets both); its start value may be set before initialization"),
+            get |s| s.engine.z[1], field |s| s.start[1];
+    }
     recorder |s| s.engine, @ 1001, names RECORDER_NAMES, descriptions [
         "x at Poincare sample k of the last doStep (k <= poincare_count)",
         "x_rate at Poincare sample k of the last doStep",
@@ -72,7 +80,11 @@ seq!(K in 1..=128 {
 });
 
 /// Every SpurGearPair variable, in ascending value references.
-pub static SPUR_VARIABLES: &[Variable] = &ALL_VARIABLES;
+pub static SPUR_VARIABLES: &[Variable] = &SPUR_TABLE;
+
+/// The table's variables sorted: the numbered states lie above the recorder outputs.
+static SPUR_TABLE: [Variable; SpurVar::COUNT + RECORDER_LEN] =
+    crate::variables::sorted_by_vr(TABLE);
 
 /// The SpurGearPair model description.
 pub static SPUR_INFO: ModelInfo = ModelInfo {

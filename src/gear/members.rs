@@ -233,8 +233,7 @@ impl GearSlave {
             params: self.params,
             loads: self.loads,
             numerics: self.numerics,
-            start_delta: self.start_delta,
-            start_rate: self.start_rate,
+            start: self.start,
             engine: Engine::new(&[0.0; NY], None, 0.0),
             model: self.model,
             initialized: self.initialized,
@@ -260,10 +259,7 @@ impl GearSlave {
             return None;
         }
         let models: Vec<ReducedGear> = (0..self.members()).map(|k| self.member_model(k)).collect();
-        let y0: Vec<[f64; NY]> = models
-            .iter()
-            .map(|m| m.rest_state(self.start_delta, self.start_rate))
-            .collect();
+        let y0: Vec<[f64; NY]> = models.iter().map(|m| m.start_state(&self.start)).collect();
         crate::ensemble::Ensemble::new(&models, &y0, self.numerics).ok()
     }
 

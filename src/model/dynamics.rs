@@ -191,11 +191,19 @@ impl ReducedGear {
     /// The state at rest (model.md §8): translations 0, deflections and their rates as
     /// given, θ₃ = 0, θ̇₃ = Ω/z₃, φ = 0.
     pub fn rest_state(&self, delta: [f64; 2], delta_rate: [f64; 2]) -> [f64; NY] {
+        let mut q = [0.0; NX];
+        q[D13] = delta[0];
+        q[D23] = delta[1];
+        q[D13_RATE] = delta_rate[0];
+        q[D23_RATE] = delta_rate[1];
+        self.start_state(&q)
+    }
+
+    /// The start state with the 22 oscillatory states `q` given (in the order of
+    /// [`state`]) and the rotation as at rest: θ₃ = 0, θ̇₃ = Ω/z₃, φ = 0.
+    pub fn start_state(&self, q: &[f64; NX]) -> [f64; NY] {
         let mut y = [0.0; NY];
-        y[D13] = delta[0];
-        y[D23] = delta[1];
-        y[D13_RATE] = delta_rate[0];
-        y[D23_RATE] = delta_rate[1];
+        y[..NX].copy_from_slice(q);
         y[THETA3_RATE] = self.params.omega / f64::from(self.params.z3);
         y
     }
