@@ -332,7 +332,10 @@ def test_the_symmetric_period1_at_the_defaults_is_unstable_across_the_symmetric_
     # On the symmetric subspace: Δ13 = Δ23.
     assert orbit.x[i13] == pytest.approx(orbit.x[i23], abs=1e-9)
     mu = orbit.multipliers[0]
-    assert abs(mu.imag) < 1e-9 and mu.real > 1.0, orbit.multipliers[:4]
+    # Real and outside the unit circle (it is negative: −1.191, a flip across the subspace);
+    # ln|μ|/T is the λ₁ = +0.027 of the symmetric run (model.md §11), T = 2π/ω = 2π.
+    assert abs(mu.imag) < 1e-9 and abs(mu.real) > 1.0, orbit.multipliers[:4]
+    assert math.log(abs(mu)) / (2 * math.pi) == pytest.approx(0.027, abs=0.002)
     assert not orbit.stable
     v = orbit.leading_vector.real
     # Antisymmetric: Δ13 and Δ23 (and their rates) opposite.
