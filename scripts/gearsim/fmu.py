@@ -424,8 +424,21 @@ class GearFMU:
             self.slave.setupExperiment(startTime=0.0)
         except FMICallException as e:
             raise self._error(e) from None
+        # The Reals in one fmi2SetReal (the FMU checks every set call on a copy of the
+        # instance, so one call for a start vector of 22 states costs what one value does).
+        real_vrs, real_values = [], []
         for name, value in values.items():
-            self._set_raw(name, value)
+            var = self.variables.get(name)
+            if var is not None and var.type == "Real":
+                real_vrs.append(var.valueReference)
+                real_values.append(parse_value(value, "Real"))
+            else:
+                self._set_raw(name, value)
+        if real_vrs:
+            try:
+                self.slave.setReal(real_vrs, real_values)
+            except FMICallException as e:
+                raise self._error(e) from None
         self._recording = self.has_recorder and parse_value(
             values.get("record_poincare", False), "Boolean"
         )
