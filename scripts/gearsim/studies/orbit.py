@@ -212,6 +212,10 @@ def continue_to_dir(fmu_spec, out: pathlib.Path, *, param: str, lo: float, hi: f
         os.replace(figure, out / "branch.png")
         os.replace(out / "meta.json.part", out / "meta.json")
     if not quiet:
+        for b in meta["branches"]:
+            print(f"gear continue: branch {b['index']} (Period-{b['period']}, {b['points']} "
+                  f"points, {param} in [{b['range'][0]:.6g}, {b['range'][1]:.6g}]) stopped: "
+                  f"{b['stop_reason']}")
         found = ", ".join(f"{e['type']} {e['value']:.6g} (P{e['period']})"
                           for e in meta["bifurcations"]) or "none"
         print(f"gear continue: {cont.steps} steps on {len(cont.branches)} branches in "
