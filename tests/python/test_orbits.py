@@ -201,6 +201,8 @@ def test_orbit_command_writes_orbit_json(tmp_path, capsys):
     assert rec["residual"] <= 1e-10
     assert rec["min_distance"] == pytest.approx(FM - amplitude(0.8), abs=1e-6)
     assert set(rec["leading_eigenvector"]) == {"x", "x_rate"}
+    # Complex multipliers of modulus e^{−ζT}: the exponent is −ζ (λ₁ of model.md §14).
+    assert rec["leading_exponent"] == pytest.approx(-ZETA, abs=1e-5)
 
 
 def test_newton_failure_is_a_clear_error(tmp_path, capsys):

@@ -4,6 +4,7 @@
 ``period``, ``fixed_point`` (the section point by state name), ``multipliers`` (``[re, im]``
 by decreasing modulus), ``stable``, ``residual`` (max |Pᵏ(x) − x|), ``iterations``,
 ``leading_multiplier`` and ``leading_eigenvector`` (by state name, ``[re, im]``),
+``leading_exponent`` (ln |μ₁| per unit τ, comparable with λ₁),
 ``min_distance`` (min over the orbit of |Δ| − b, every mesh), ``drive_margin`` (min Δ − b) and
 ``back_margin`` (min Δ + b) per mesh, ``section`` (y, y_rate at each of the k section points),
 and the settings and timings.

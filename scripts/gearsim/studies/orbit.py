@@ -93,6 +93,7 @@ def orbit_to_dir(fmu_spec, out: pathlib.Path, *, settings: Mapping[str, Any] | N
         t_path = time.perf_counter() - t2
         record = {**_common_meta(g, "orbit", settings, start, period, transient),
                   **orbit_record(orbit, path, pmap.layout),
+                  **_exponent(g, orbit),
                   "jacobian": "the FMU's monodromy outputs" if pmap.jacobian == "fmu"
                   else f"central difference quotients (h = {pmap.fd_step:g}·(1 + |x|))",
                   "tolerance": tol, "evaluations": pmap.evaluations,
@@ -222,6 +223,18 @@ def continue_to_dir(fmu_spec, out: pathlib.Path, *, param: str, lo: float, hi: f
               f"{elapsed:.1f} s ({meta['seconds_per_step'] or math.nan:.3f} s per step); "
               f"bifurcations: {found}; wrote {out}/")
     return cont
+
+
+def _exponent(g: GearFMU, orbit) -> dict[str, Any]:
+    """ln|μ₁| over the orbit's time k·2π/ω in τ (per unit τ, comparable with λ₁), when the FMU
+    has the dimensionless ``omega`` of our models (after :func:`orbit_path`, at the orbit's
+    parameters)."""
+    if "omega" not in g.variables:
+        return {}
+    tau = orbit.period * 2 * math.pi / float(g.get("omega"))
+    mu = float(np.max(np.abs(orbit.multipliers)))
+    return {"leading_exponent": math.log(mu) / tau if mu > 0 else -math.inf,
+            "leading_exponent_units": "per unit tau: ln|mu_1| / (k 2 pi / omega)"}
 
 
 def _title(g: GearFMU, param: str, settings: Mapping[str, Any], period: int) -> str:
