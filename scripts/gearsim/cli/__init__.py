@@ -31,7 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="gear",
         description="Analysis harness of the CombiningGear FMU (and any gear FMU with the same "
                     "conventions): bifurcation sweeps with λ₁, parameter planes, paper figures, "
-                    "and drivetrain co-simulation.",
+                    "periodic orbits with their multipliers, continuation of their branches "
+                    "and bifurcation curves, and drivetrain co-simulation.",
         epilog="Every input is checked before anything runs or is written: a refusal is one "
                "line (the option or variable, the value, what is allowed) with exit status 2. "
                "Runs estimated to need more than 4 GiB of memory or disk are refused unless "
