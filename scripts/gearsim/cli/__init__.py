@@ -1,6 +1,8 @@
 """``./scripts/gear`` (the ``gear`` entry point): the command line of the harness.
 
 Subcommands: ``sweep`` (bifurcation diagram with λ₁), ``plane`` (parameter-plane cell map),
+``orbit`` (a Period-k orbit by Newton shooting), ``continue`` (a branch of them with its
+bifurcations), ``curves`` (its PD and fold points in a second parameter),
 ``paper`` (figure presets), ``couple`` (a drivetrain run-up co-simulated with motor and load
 FMUs), ``ssp`` (write that drivetrain as an SSP file) and ``report`` (the index page of a
 results folder). Run ``./scripts/gear SUBCOMMAND --help``.
@@ -18,7 +20,7 @@ from typing import Sequence
 
 from ..settings import UsageError
 from ..validate import EXIT_USAGE, add_size_option, check_command
-from . import couple, paper, plane, report, sweep
+from . import continue_, couple, curves, orbit, paper, plane, report, sweep
 from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
 
 __all__ = ["main", "build_parser"]
@@ -29,7 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="gear",
         description="Analysis harness of the CombiningGear FMU (and any gear FMU with the same "
                     "conventions): bifurcation sweeps with λ₁, parameter planes, paper figures, "
-                    "and drivetrain co-simulation.",
+                    "periodic orbits with their multipliers, continuation of their branches "
+                    "and bifurcation curves, and drivetrain co-simulation.",
         epilog="Every input is checked before anything runs or is written: a refusal is one "
                "line (the option or variable, the value, what is allowed) with exit status 2. "
                "Runs estimated to need more than 4 GiB of memory or disk are refused unless "
@@ -45,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     paper.register(sub)
     add_size_option(couple.register(sub))
     report.register(sub)
+    orbit.register(sub)
+    continue_.register(sub)
+    curves.register(sub)
     return ap
 
 
