@@ -87,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume, out=args.out, lyapunov=args.lyapunov, observe=args.observe,
             block=args.block, eps1=args.eps1, eps2=args.eps2, kmax=args.kmax,
             keep_samples=args.keep_samples, progress=not args.no_progress, title=args.title,
-            lyapunov_cells=args.lyapunov_cells, allow_large=getattr(args, "allow_large", False))
+            lyapunov_cells=args.lyapunov_cells, allow_large=getattr(args, "allow_large", False),
+            xarray=False)
     except UsageError:
         raise  # one line, exit status 2 (gearsim.cli.main)
     except (ValueError, FileNotFoundError) as exc:
@@ -98,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary(ds, out: str | os.PathLike) -> str:
-    """One paragraph: cell counts per category and the files written."""
+    """One paragraph: cell counts per category and the files written (``ds``: the plane as
+    an xarray Dataset or a :class:`gearsim.compute.dataset.PlaneData`)."""
     import numpy as np
 
     out = pathlib.Path(out)

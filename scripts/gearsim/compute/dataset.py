@@ -1,7 +1,10 @@
-"""xarray views of the results: a parameter plane's Dataset assembled from its blocks
-(:func:`assemble`) and a sweep's Dataset from its points (:func:`sweep_dataset`).
+"""The assembled results: a parameter plane from its blocks (:func:`assemble_data`, a
+:class:`PlaneData` of plain numpy arrays; :func:`assemble`, the same as an xarray Dataset) and a
+sweep's Dataset from its points (:func:`sweep_dataset`).
 
-xarray is imported when a Dataset is made, not when this module is.
+xarray is imported when a Dataset is made, not when this module is: the command line writes a
+plane's files from its :class:`PlaneData` and never loads xarray (nor pandas and the parts of
+dask xarray loads with it).
 """
 
 from __future__ import annotations
@@ -15,7 +18,64 @@ import numpy as np
 from .cells import LLE_WARMUP, ncols_hint
 from .grid import CATEGORY_NAMES, CLASS_CODE, CLASSES, Block, PlaneSpec, category_of
 
-__all__ = ["assemble", "sweep_dataset"]
+__all__ = ["PlaneVariable", "PlaneData", "assemble", "assemble_data", "sweep_dataset"]
+
+
+class PlaneVariable:
+    """One variable of a :class:`PlaneData`: its dimension names ``dims``, its numpy array
+    ``values`` and its attributes ``attrs`` (what ``Dataset[name]`` offers of these)."""
+
+    __slots__ = ("dims", "values", "attrs")
+
+    def __init__(self, dims: tuple[str, ...], values: np.ndarray,
+                 attrs: Mapping[str, Any] | None = None) -> None:
+        self.dims = tuple(dims)
+        self.values = values
+        self.attrs = dict(attrs or {})
+
+
+class PlaneData:
+    """A parameter plane as plain numpy arrays, for writing its files without xarray: data
+    variables and coordinates by name (``plane["class"].values``, ``plane["x"].attrs``), in the
+    order of the Dataset, and the Dataset's attributes (``plane.attrs``). :meth:`to_xarray` is
+    that Dataset (the one :func:`assemble` returns and ``plane.nc`` holds)."""
+
+    def __init__(self, data_vars: Mapping[str, PlaneVariable],
+                 coords: Mapping[str, PlaneVariable], attrs: Mapping[str, Any]) -> None:
+        self.data_vars = dict(data_vars)
+        self.coords = dict(coords)
+        self.attrs = dict(attrs)
+
+    @property
+    def variables(self) -> dict[str, PlaneVariable]:
+        """Data variables, then coordinates (the order xarray stores a Dataset's)."""
+        return {**self.data_vars, **self.coords}
+
+    def __getitem__(self, name: str) -> PlaneVariable:
+        if name in self.data_vars:
+            return self.data_vars[name]
+        return self.coords[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.data_vars or name in self.coords
+
+    @property
+    def sizes(self) -> dict[str, int]:
+        """Dimension name → length, in order of first use."""
+        out: dict[str, int] = {}
+        for v in self.variables.values():
+            for d, n in zip(v.dims, v.values.shape):
+                out.setdefault(d, int(n))
+        return out
+
+    def to_xarray(self):
+        """The xarray Dataset of the plane."""
+        import xarray as xr
+
+        return xr.Dataset(
+            data_vars={k: (v.dims, v.values, v.attrs) for k, v in self.data_vars.items()},
+            coords={k: (v.dims, v.values, v.attrs) for k, v in self.coords.items()},
+            attrs=dict(self.attrs))
 
 
 def assemble(spec: PlaneSpec, blocks: Sequence[Block], results: Mapping[int, dict[str, Any]],
@@ -23,9 +83,16 @@ def assemble(spec: PlaneSpec, blocks: Sequence[Block], results: Mapping[int, dic
              extra: Mapping[str, Any] | None = None):
     """The xarray Dataset of the plane from its blocks (``results``: block id → the dict of
     :func:`gearsim.compute.cells.compute_block`); ``cluster`` says where it ran (an
-    attribute), ``extra`` adds attributes."""
-    import xarray as xr
+    attribute), ``extra`` adds attributes. :func:`assemble_data` without xarray."""
+    return assemble_data(spec, blocks, results, wall=wall, cluster=cluster,
+                         extra=extra).to_xarray()
 
+
+def assemble_data(spec: PlaneSpec, blocks: Sequence[Block],
+                  results: Mapping[int, dict[str, Any]], *, wall: float | None = None,
+                  cluster: str | None = None,
+                  extra: Mapping[str, Any] | None = None) -> PlaneData:
+    """The plane of :func:`assemble` as a :class:`PlaneData` (numpy only)."""
     ny, nx, keep = spec.y.n, spec.x.n, spec.keep_samples
     columns = None
     for res in results.values():
@@ -99,47 +166,47 @@ def assemble(spec: PlaneSpec, blocks: Sequence[Block], results: Mapping[int, dic
         attrs[str(k)] = v if isinstance(v, (str, int, float)) else json.dumps(v)
 
     dims = ("y", "x")
-    ds = xr.Dataset(
+    V = PlaneVariable
+    return PlaneData(
         data_vars={
-            "class": (dims, codes, {
+            "class": V(dims, codes, {
                 "long_name": "dynamical class of the cell",
                 "flag_values": np.arange(len(CLASSES), dtype=np.int8),
                 "flag_meanings": " ".join(CLASSES),
                 "legend": attrs["class_legend"]}),
-            "category": (dims, category, {
+            "category": V(dims, category, {
                 "long_name": "map category (class and period)",
                 "flag_values": np.arange(len(CATEGORY_NAMES), dtype=np.int16),
                 "flag_meanings": " ".join(c.replace(" ", "_") for c in CATEGORY_NAMES),
                 "legend": attrs["category_legend"]}),
-            "period": (dims, period, {
+            "period": V(dims, period, {
                 "long_name": "period k of a periodic cell [mesh periods]; 0 when not periodic"}),
-            "lle": (dims, lle, {
+            "lle": V(dims, lle, {
                 "long_name": "largest Lyapunov exponent over lle_window mesh periods",
                 "units": "1 per unit tau (tau = omega_n t)",
                 "comment": "NaN when lyapunov = 0, when lyapunov_cells = aperiodic and the cell "
                            "did not need it, or when the cell failed"}),
-            "lle_window": (dims, lle_window, {
+            "lle_window": V(dims, lle_window, {
                 "long_name": "mesh periods the lle is averaged over (0: not computed)",
                 "comment": "lyapunov_cells = all: the recorded window; aperiodic: its second "
                            "half less the warm-up, or as many periods after it"}),
-            "samples": (("y", "x", "sample", "column"), samples, {
+            "samples": V(("y", "x", "sample", "column"), samples, {
                 "long_name": "last Poincare samples of the cell (oldest first, NaN-padded)"}),
-            "message": (dims, message, {"long_name": "failure message ('' when the cell ran)"}),
-            "detail": (dims, detail, {"long_name": "classification detail"}),
-            "seconds": (dims, seconds, {"long_name": "compute time of the cell", "units": "s"}),
+            "message": V(dims, message, {"long_name": "failure message ('' when the cell ran)"}),
+            "detail": V(dims, detail, {"long_name": "classification detail"}),
+            "seconds": V(dims, seconds, {"long_name": "compute time of the cell", "units": "s"}),
         },
         coords={
-            "x": ("x", spec.x.centres, {"long_name": spec.x.name, "axis": spec.x.text(),
-                                         "comment": "cell centres"}),
-            "y": ("y", spec.y.centres, {"long_name": spec.y.name, "axis": spec.y.text(),
-                                         "comment": "cell centres"}),
-            "sample": ("sample", np.arange(-keep, 0, dtype=np.int32),
-                       {"long_name": "sample index relative to the end of the record"}),
-            "column": ("column", np.array(columns, dtype=object)),
+            "x": V(("x",), spec.x.centres, {"long_name": spec.x.name, "axis": spec.x.text(),
+                                             "comment": "cell centres"}),
+            "y": V(("y",), spec.y.centres, {"long_name": spec.y.name, "axis": spec.y.text(),
+                                             "comment": "cell centres"}),
+            "sample": V(("sample",), np.arange(-keep, 0, dtype=np.int32),
+                        {"long_name": "sample index relative to the end of the record"}),
+            "column": V(("column",), np.array(columns, dtype=object)),
         },
         attrs=attrs,
     )
-    return ds
 
 
 def sweep_dataset(points: Sequence[Any], *, param: str, columns: Sequence[str | None],

@@ -40,7 +40,7 @@ import time
 from typing import Any, Mapping, Sequence
 
 from ..compute.cells import compute_block
-from ..compute.dataset import assemble
+from ..compute.dataset import assemble_data
 from ..compute.grid import (DEFAULT_KEEP_SAMPLES, Axis, PlaneSpec, check_names, make_blocks,
                             parse_block)
 from ..distribute import CLOSE_S, connect, default_workers, run_blocks, serial_is_faster
@@ -90,7 +90,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
               kmax: int = 64, keep_samples: int = DEFAULT_KEEP_SAMPLES, progress: bool = True,
               figure: bool = True, title: str | None = None,
               attrs: Mapping[str, Any] | None = None, lyapunov_cells: str = "all",
-              allow_large: bool = False):
+              allow_large: bool = False, xarray: bool = True):
     """run_plane(fmu, x, y; transient, record, settings, init, ...) -> xarray.Dataset
 
     Cell map of the parameter plane ``x × y`` (each ``"NAME:START:STOP:N"``, an :class:`Axis`
@@ -122,10 +122,13 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
 
         allow_large=False: run even beyond the default size limits
             (:func:`gearsim.validate.check_size`).
+        xarray=True: return the xarray Dataset; False: the same plane as a
+            :class:`gearsim.compute.dataset.PlaneData` (numpy arrays), and xarray is never
+            imported (the command line's way: it only needs the files and a summary).
 
     Every input is checked before anything is written (:func:`gearsim.validate.check_plane`;
     a refusal is a :class:`gearsim.settings.UsageError`).
-    Returns the assembled Dataset (also written to ``out/plane.nc``).
+    Returns the assembled Dataset (also written to ``out/plane.nc``), or its PlaneData.
     Raises ``KeyboardInterrupt`` on Ctrl-C after the finished blocks are safely on disk.
     """
     from .. import validate
@@ -160,12 +163,13 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
     # anything is written.
     session = connect(scheduler, path) if scheduler is not None else None
     try:
-        return _run(spec, md, settings, xa, ya, rows, cols, pathlib.Path(out), path, resume,
-                    workers, scheduler, session, progress, figure, title, attrs)
+        plane = _run(spec, md, settings, xa, ya, rows, cols, pathlib.Path(out), path, resume,
+                     workers, scheduler, session, progress, figure, title, attrs)
     finally:
         if session is not None:
             with contextlib.suppress(Exception):
                 session[0].close(timeout=CLOSE_S)
+    return plane.to_xarray() if xarray else plane
 
 
 def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, scheduler, session,
@@ -218,17 +222,19 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
 
     cluster = scheduler or auto or ("serial" if workers == 0 else
                                     f"LocalCluster({workers or default_workers()} workers)")
-    ds = assemble(spec, blocks, results, wall=wall, cluster=cluster,
-                  extra={"cluster_start_seconds": round(startup, 3),
-                         "cells_computed_last_run": sum(b.size for b in pending), **(attrs or {})})
-    write_outputs(ds, out, figure=figure, title=title)
+    plane = assemble_data(spec, blocks, results, wall=wall, cluster=cluster,
+                          extra={"cluster_start_seconds": round(startup, 3),
+                                 "cells_computed_last_run": sum(b.size for b in pending),
+                                 **(attrs or {})})
+    write_outputs(plane, out, figure=figure, title=title)
     store.commit()
-    return ds
+    return plane
 
 
 def write_outputs(ds, out: str | os.PathLike, *, figure: bool = True,
                   title: str | None = None) -> None:
-    """``plane.nc``, ``plane.csv`` and (``figure``) ``plane.png`` in ``out``."""
+    """``plane.nc``, ``plane.csv`` and (``figure``) ``plane.png`` in ``out`` (``ds``: an
+    xarray Dataset or a :class:`gearsim.compute.dataset.PlaneData`)."""
     out = pathlib.Path(out)
     write_netcdf(ds, out / "plane.nc")
     write_csv(ds, out / "plane.csv")
