@@ -59,6 +59,7 @@ __all__ = [
     "resolve_fmu",
     "file_sha256",
     "local_fmu",
+    "model_description",
     "extracted",
     "remove_extracted",
     "remove_stale_extracted",
@@ -122,8 +123,28 @@ def local_fmu(path: str | os.PathLike, sha256: str, blob: bytes | None) -> str:
     return str(local)
 
 
-_EXTRACTED: dict[tuple[str, int, int], str] = {}
 _EXTRACT_LOCK = threading.Lock()
+_DESCRIPTIONS: dict[tuple[str, int, int], Any] = {}
+
+
+def model_description(path: str | os.PathLike):
+    """fmpy's ``read_model_description`` of the FMU file ``path``, parsed and validated once
+    per process (keyed by path, size and mtime, as :func:`extracted`): the command line, the
+    validation step and :class:`GearFMU` share it (CombiningGear's description is 1.8 MB of
+    XML, about 15 ms per parse). Callers must not change the object."""
+    path = pathlib.Path(path)
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    with _EXTRACT_LOCK:
+        md = _DESCRIPTIONS.get(key)
+    if md is None:
+        md = read_model_description(str(path))
+        with _EXTRACT_LOCK:
+            md = _DESCRIPTIONS.setdefault(key, md)
+    return md
+
+
+_EXTRACTED: dict[tuple[str, int, int], str] = {}
 
 
 def extracted(path: pathlib.Path) -> str:
@@ -241,7 +262,7 @@ class GearFMU:
         self.observe = observe
         self.chunk = max(1, int(chunk))
         self.logging_on = logging_on
-        self.model_description = read_model_description(str(self.path))
+        self.model_description = model_description(self.path)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         # The Poincaré recorder: poincare_X[k] for X in recorded, k = 1..capacity.
         recorded: list[str] = []

@@ -119,7 +119,9 @@ def read_description(fmu: str | os.PathLike, option: str = "FMU"):
     this platform."""
     import zipfile
 
-    from fmpy import platform, read_model_description, sharedLibraryExtension
+    from fmpy import platform, sharedLibraryExtension
+
+    from .fmu import model_description
 
     path = pathlib.Path(fmu)
     if not path.exists():
@@ -135,7 +137,7 @@ def read_description(fmu: str | os.PathLike, option: str = "FMU"):
     if "modelDescription.xml" not in names:
         raise UsageError(option, fmu, "an FMI 2.0 FMU (this archive has no modelDescription.xml)")
     try:
-        md = read_model_description(str(path))
+        md = model_description(path)
     except Exception as e:  # noqa: BLE001 - fmpy raises many kinds for a bad description
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise UsageError(option, fmu, f"an FMU with a valid modelDescription.xml ({first})") \

@@ -233,3 +233,31 @@ def test_gear_columns_are_outputs_and_the_ssd_takes_their_units():
 
     with pytest.raises(ValueError, match="excitation_work"):
         check_gear_outputs(Fake)
+
+
+def test_a_serial_plane_from_the_command_line_loads_no_xarray_dask_or_pyplot(tmp_path):
+    """``gear plane`` on a 2 × 1 plane (serial by itself) writes plane.nc, plane.csv and
+    plane.png without xarray (nor pandas and the parts of dask xarray loads), without dask's
+    cluster and without pyplot: the start-up those took (about 0.9 s of CPU) cannot come back
+    unnoticed."""
+    out = tmp_path / "p"
+    code = f"""
+import json, sys
+from gearsim.cli import main
+status = main(["plane", {str(fmu_path())!r}, "--x", "En:0.1:0.2:2", "--y", "omega:0.79:0.81:1",
+               "--transient", "10", "--record", "40", "--out", {str(out)!r}])
+assert status == 0, status
+print(json.dumps(sorted(sys.modules)))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, cwd=REPO_ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "serial (chosen" in r.stderr, r.stderr
+    modules = set(json.loads(r.stdout.strip().splitlines()[-1]))
+    for name in ("plane.nc", "plane.csv", "plane.png"):
+        assert (out / name).is_file(), name
+    tops = {m.split(".")[0] for m in modules}
+    heavy = {"xarray", "pandas", "dask", "distributed", "scipy"}
+    assert not tops & heavy, tops & heavy
+    assert "matplotlib.pyplot" not in modules
+    assert {"matplotlib", "netCDF4"} <= tops  # the figure and the file, nothing more

@@ -310,3 +310,48 @@ def test_a_plane_one_process_does_faster_runs_serially_by_itself(fmu, tmp_path):
     # ./scripts/run's plane (24 x 18 cells, 1756 periods, λ₁) is worth a cluster of two.
     assert not serial_is_faster(24 * 18, 1756, lyapunov=True, workers=2)[0]
     assert serial_is_faster(24 * 18, 1756, lyapunov=True, workers=1)[0]
+
+
+def _nc_description(path: pathlib.Path) -> list[tuple]:
+    """Everything of a NetCDF file netCDF4 shows (format, dimensions, global and variable
+    attributes with their types, each variable's type, dimensions, storage and values), but
+    the attributes and the variable that hold timings."""
+    import netCDF4
+
+    timing = {"created", "wall_seconds_last_run"}
+    out: list[tuple] = []
+    with netCDF4.Dataset(path) as nc:
+        out.append(("format", nc.data_model, nc.disk_format))
+        out.append(("dims", [(k, len(d), d.isunlimited()) for k, d in nc.dimensions.items()]))
+        out += [("attr", a, type(nc.getncattr(a)).__name__, repr(nc.getncattr(a)))
+                for a in nc.ncattrs() if a not in timing]
+        for name, v in nc.variables.items():
+            out.append(("var", name, str(v.dtype), v.dimensions, repr(v.filters()),
+                        repr(v.chunking()), v.endian()))
+            out += [("var attr", name, a, type(v.getncattr(a)).__name__, repr(v.getncattr(a)))
+                    for a in v.ncattrs()]
+            if name != "seconds":
+                v.set_auto_maskandscale(False)
+                out.append(("values", name, repr(np.asarray(v[...]).tolist())))
+    return out
+
+
+def test_the_plane_file_without_xarray_is_the_file_xarray_writes(fmu, tmp_path):
+    """The command line writes plane.nc from its PlaneData through netCDF4 alone; the file is
+    the one xarray writes for the same plane's Dataset, variable by variable and attribute by
+    attribute, and loads as the identical Dataset."""
+    import xarray as xr
+
+    from gearsim.store.plane_files import write_netcdf
+
+    plane = run_plane(fmu, "En:0.3:1.6:3", "TL:3e15:-1e15:2", block="1x2", workers=0,
+                      out=tmp_path / "run", xarray=False, figure=False, **FAST)
+    assert not isinstance(plane, xr.Dataset)
+    ds = plane.to_xarray()
+    assert set(plane["message"].values.ravel()) != {""}  # failed cells carry text
+    write_netcdf(ds, tmp_path / "xarray.nc")
+    assert _nc_description(tmp_path / "run" / "plane.nc") == \
+        _nc_description(tmp_path / "xarray.nc")
+    a, b = load_plane(tmp_path / "run"), xr.open_dataset(tmp_path / "xarray.nc").load()
+    assert a.identical(b)
+    assert a.identical(ds.assign_attrs(created=a.attrs["created"]))

@@ -66,11 +66,10 @@ def checked_settings(fmu_path, settings: dict[str, Any] | Sequence[Any],
                      extra_names: Sequence[str | None] = ()) -> dict:
     """:func:`gearsim.settings.check_settings` against the FMU's model description; a refusal
     exits with ``gear: <why>``."""
-    from fmpy import read_model_description
-
+    from ..fmu import model_description
     from ..settings import check_settings
 
-    return check_settings(read_model_description(str(fmu_path)), settings, extra_names)
+    return check_settings(model_description(fmu_path), settings, extra_names)
 
 
 @dataclasses.dataclass
