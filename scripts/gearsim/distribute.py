@@ -33,8 +33,9 @@ __all__ = ["connect", "default_workers", "local_cluster", "run_blocks", "serial_
 CLUSTER_START_S = 3.0
 #: Mesh periods per second of one FMU instance at 128 substeps per period, with and without
 #: λ₁ (the variational exponent costs about as much again as the trajectory); a conservative
-#: round figure of what one core does.
-PERIODS_PER_S = {True: 10_000.0, False: 17_000.0}
+#: round figure of what one core does (measured in CPU time through the harness's blocks on
+#: this project's machine, 2026-12-17: 19 600 with the variational λ₁, 40 400 without).
+PERIODS_PER_S = {True: 15_000.0, False: 30_000.0}
 #: Seconds to connect to an existing scheduler, and to wait for its first worker.
 CONNECT_S = 10.0
 #: Seconds to close the client and the LocalCluster.
@@ -51,15 +52,20 @@ def default_workers() -> int:
 
 
 def serial_is_faster(cells: int, periods_per_cell: int, *, lyapunov: bool,
-                     steps_per_period: int = 128, workers: int | None = None) -> tuple[bool, float]:
+                     steps_per_period: int = 128, workers: int | None = None,
+                     lyapunov_periods: int | None = None) -> tuple[bool, float]:
     """(True if one process computes the plane faster than a LocalCluster of ``workers``
-    processes, the estimated serial seconds): serial takes T = cells · periods / rate, the
-    cluster :data:`CLUSTER_START_S` + T / workers, so serial wins while
-    T (1 − 1/workers) < :data:`CLUSTER_START_S`. The rate is :data:`PERIODS_PER_S` scaled by
-    128 / ``steps_per_period``."""
+    processes, the estimated serial seconds): serial takes T = cells · (periods with λ₁ /
+    rate with λ₁ + the other periods / rate without), the cluster :data:`CLUSTER_START_S` +
+    T / workers, so serial wins while T (1 − 1/workers) < :data:`CLUSTER_START_S`. The rates
+    are :data:`PERIODS_PER_S` scaled by 128 / ``steps_per_period``; λ₁ is on for
+    ``lyapunov_periods`` of each cell's periods (default: all of them when ``lyapunov``)."""
     n = workers or default_workers()
-    rate = PERIODS_PER_S[bool(lyapunov)] * 128.0 / max(1, int(steps_per_period))
-    serial = cells * periods_per_cell / rate
+    scale = 128.0 / max(1, int(steps_per_period))
+    on = (periods_per_cell if lyapunov_periods is None else
+          max(0, min(int(lyapunov_periods), periods_per_cell))) if lyapunov else 0
+    serial = cells * (on / (PERIODS_PER_S[True] * scale)
+                      + (periods_per_cell - on) / (PERIODS_PER_S[False] * scale))
     return n <= 1 or serial * (1.0 - 1.0 / n) < CLUSTER_START_S, serial
 
 

@@ -39,7 +39,7 @@ import sys
 import time
 from typing import Any, Mapping, Sequence
 
-from ..compute.cells import compute_block
+from ..compute.cells import LLE_WARMUP, compute_block
 from ..compute.dataset import assemble_data
 from ..compute.grid import (DEFAULT_KEEP_SAMPLES, Axis, PlaneSpec, check_names, make_blocks,
                             parse_block)
@@ -189,9 +189,13 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
     if workers is None and scheduler is None and pending:
         # No cluster for a plane one process does faster (the cluster's start-up dominates).
         spp = int(settings.get("steps_per_period", _start_value(md, "steps_per_period", 128)))
+        # λ₁ is on for the last LLE_WARMUP transient periods and the recorded window (at
+        # most: with lyapunov_cells="aperiodic" for fewer).
         serial, seconds = serial_is_faster(sum(b.size for b in pending),
                                            spec.transient + spec.record,
-                                           lyapunov=bool(spec.lyapunov), steps_per_period=spp)
+                                           lyapunov=bool(spec.lyapunov), steps_per_period=spp,
+                                           lyapunov_periods=min(spec.transient, LLE_WARMUP)
+                                           + spec.record)
         if serial:
             workers = 0
             auto = (f"serial (chosen: about {seconds:.1g} s in one process, less than "
