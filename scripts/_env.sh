@@ -11,6 +11,7 @@
 #   second through a pyenv shim, so that is done only when a cheap fingerprint changed (the
 #   two files, the interpreter's name, where PATH finds it and what selects a pyenv version,
 #   the venv's interpreter binary; .venv/.requirements.quick);
+# - byte-compiles the harness's sources when one is newer than the last compile;
 # - puts .venv/bin first on PATH and exports VIRTUAL_ENV and MPLBACKEND=Agg.
 #
 # Quiet when nothing is to be done; pip's output goes to .venv/pip-install.log and is shown
@@ -101,6 +102,20 @@ _cg_setup_venv() {
     _cg_remember "$quick" "$quick_stamp"
 }
 
+_cg_compile_harness() {
+    # The byte code of the harness (scripts/gearsim, installed in editable mode), compiled
+    # again when a source is newer than the last compile: pip compiles the packages it installs,
+    # not an editable one, and with PYTHONDONTWRITEBYTECODE set Python never writes it, so
+    # every command would compile the harness's modules anew (about a tenth of a second).
+    local mark=.venv/.gearsim-compiled
+    if [ ! -f "$mark" ] || [ -n "$(find scripts/gearsim -name '*.py' -newer "$mark" -print -quit)" ]
+    then
+        touch "$mark.new"
+        .venv/bin/python -m compileall -q scripts/gearsim >/dev/null 2>&1 && mv -f "$mark.new" "$mark"
+    fi
+    return 0
+}
+
 _cg_remember() {  # FINGERPRINT FILE: add it to the last few kept in FILE
     { [ -f "$2" ] && tail -n 7 "$2"; echo "$1"; } >"$2.new" && mv -f "$2.new" "$2"
 }
@@ -114,10 +129,12 @@ if command -v flock >/dev/null 2>&1; then
     exec 9>.venv/.lock
     flock 9
     _cg_setup_venv
+    _cg_compile_harness
     flock -u 9
     exec 9>&-
 else
     _cg_setup_venv
+    _cg_compile_harness
 fi
 
 export VIRTUAL_ENV="$_cg_root/.venv"
