@@ -51,6 +51,39 @@ from ..store.plane_files import write_csv, write_netcdf
 __all__ = ["run_plane", "write_outputs"]
 
 
+class _FigureImport:
+    """matplotlib's figure modules imported in a background thread while the cells run.
+
+    The cells spend their time in the FMU's ``doStep``, which releases the GIL, so with a
+    second core the import (a third of a second of CPU, more than the cells of a small plane)
+    overlaps them instead of following them; on a machine without a free core it costs the same
+    as importing later. It runs only while the cells are computed in this process, and
+    :meth:`wait` is called before anything else is imported (the netCDF file, the figure): the
+    main thread imports nothing then that matplotlib imports (the classifier, at most), so
+    the two never wait for each other's modules."""
+
+    def __init__(self) -> None:
+        import threading
+
+        self.thread = threading.Thread(target=self._run, name="gearsim-figure-import",
+                                       daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def _run() -> None:
+        try:
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.colors  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+            import matplotlib.lines  # noqa: F401
+            import matplotlib.patches  # noqa: F401
+        except Exception:  # noqa: BLE001 - plot_plane imports them again and says why
+            pass
+
+    def wait(self) -> None:
+        self.thread.join()
+
+
 class _Progress:
     """Cells done, rate and time left on stderr (tqdm)."""
 
@@ -203,11 +236,14 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
             if progress:
                 print(f"plane: {sum(b.size for b in pending)} cells, {auto}", file=sys.stderr)
     bar = _Progress(xa.n * ya.n, sum(b.size for b in blocks if b.id in results), progress)
+    # Serial only: on a cluster this thread would import dask meanwhile.
+    serial_here = workers == 0 and scheduler is None
+    prefetch = _FigureImport() if figure and pending and serial_here else None
     started = time.perf_counter()
     startup = 0.0
     try:
         if pending:
-            if workers == 0 and scheduler is None:
+            if serial_here:
                 for b in pending:
                     res = compute_block(spec, b)
                     store.write(res)
@@ -218,11 +254,15 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
                                      path, session)
     except KeyboardInterrupt:
         bar.close()
+        if prefetch is not None:
+            prefetch.wait()
         print(f"\nplane: interrupted; {len(results)} of {len(blocks)} blocks are in {store.dir} "
               "(rerun with --resume to finish)", file=sys.stderr)
         raise
     bar.close()
     wall = time.perf_counter() - started
+    if prefetch is not None:
+        prefetch.wait()
 
     cluster = scheduler or auto or ("serial" if workers == 0 else
                                     f"LocalCluster({workers or default_workers()} workers)")
