@@ -184,6 +184,11 @@ def _refusal(message: str, values: Mapping[str, Any], subjects: Mapping[str, str
     return UsageError(fallback, given, f"refused by the FMU: {message}")
 
 
+#: The points :func:`check_instance` passed in this process: ((FMU path, size, mtime),
+#: ((name, repr(value)), ...)).
+_PASSED: set[tuple[tuple[str, int, int], tuple[tuple[str, str], ...]]] = set()
+
+
 def check_instance(fmu: str | os.PathLike, points: Iterable[Mapping[str, Any]], *,
                    subjects: Mapping[str, str] | None = None, option: str = "--set",
                    given: Mapping[str, Any] | None = None, md=None,
@@ -196,7 +201,10 @@ def check_instance(fmu: str | os.PathLike, points: Iterable[Mapping[str, Any]], 
     a variable to the option that gave it, e.g. ``{"lyapunov": "--lyapunov"}``; default
     ``"<option> <name>"``), with the FMU's range or message as what is allowed, and the value
     as the user gave it (``given``: ``{name: text}``, e.g. the settings before conversion;
-    default the value set). Every instance is freed afterwards."""
+    default the value set). Every instance is freed afterwards. A point this process has
+    seen pass on the same file (path, size, modification time) is not checked again (the
+    command line checks its inputs, then the plane or sweep it calls checks them as an API
+    call)."""
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
 
@@ -209,8 +217,13 @@ def check_instance(fmu: str | os.PathLike, points: Iterable[Mapping[str, Any]], 
     unzipdir = extracted(path)
     label = dict(subjects or {})
     typed_as = dict(given or {})
+    st = path.stat()
+    file_key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     for point in points:
         point = dict(point)
+        key = (file_key, tuple(sorted((n, repr(v)) for n, v in point.items())))
+        if key in _PASSED:
+            continue
         names = {n: label.get(n, subject_of(option, n)) for n in point}
         shown = {n: typed_as.get(n, v) for n, v in point.items()}
         everything = " ".join(f"{k}={show(v)}" for k, v in shown.items()) or "(defaults)"
@@ -253,6 +266,7 @@ def check_instance(fmu: str | os.PathLike, points: Iterable[Mapping[str, Any]], 
                 raise _refusal(msg, shown, names, option or "settings", everything) from None
             with contextlib.suppress(Exception):
                 slave.terminate()
+            _PASSED.add(key)
         finally:
             with contextlib.suppress(Exception):
                 slave.freeInstance()
