@@ -34,7 +34,7 @@ CLUSTER_START_S = 3.0
 #: Mesh periods per second of one FMU instance at 128 substeps per period, with and without
 #: λ₁ (the variational exponent costs about as much again as the trajectory); a conservative
 #: round figure of what one core does (measured in CPU time through the harness's blocks on
-#: this project's machine, 2026-12-17: 19 600 with the variational λ₁, 40 400 without).
+#: this project's machine, 2026-12-17: 24 000 with the variational λ₁, 34 000 without).
 PERIODS_PER_S = {True: 15_000.0, False: 30_000.0}
 #: Seconds to connect to an existing scheduler, and to wait for its first worker.
 CONNECT_S = 10.0
