@@ -39,8 +39,8 @@ import sys
 import time
 from typing import Any, Mapping, Sequence
 
-from ..compute.cells import compute_block
-from ..compute.dataset import assemble
+from ..compute.cells import LLE_WARMUP, compute_block
+from ..compute.dataset import assemble_data
 from ..compute.grid import (DEFAULT_KEEP_SAMPLES, Axis, PlaneSpec, check_names, make_blocks,
                             parse_block)
 from ..distribute import CLOSE_S, connect, default_workers, run_blocks, serial_is_faster
@@ -49,6 +49,39 @@ from ..store.blocks import BlockStore
 from ..store.plane_files import write_csv, write_netcdf
 
 __all__ = ["run_plane", "write_outputs"]
+
+
+class _FigureImport:
+    """matplotlib's figure modules imported in a background thread while the cells run.
+
+    The cells spend their time in the FMU's ``doStep``, which releases the GIL, so with a
+    second core the import (a third of a second of CPU, more than the cells of a small plane)
+    overlaps them instead of following them; on a machine without a free core it costs the same
+    as importing later. It runs only while the cells are computed in this process, and
+    :meth:`wait` is called before anything else is imported (the netCDF file, the figure): the
+    main thread imports nothing then that matplotlib imports (the classifier, at most), so
+    the two never wait for each other's modules."""
+
+    def __init__(self) -> None:
+        import threading
+
+        self.thread = threading.Thread(target=self._run, name="gearsim-figure-import",
+                                       daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def _run() -> None:
+        try:
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.colors  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+            import matplotlib.lines  # noqa: F401
+            import matplotlib.patches  # noqa: F401
+        except Exception:  # noqa: BLE001 - plot_plane imports them again and says why
+            pass
+
+    def wait(self) -> None:
+        self.thread.join()
 
 
 class _Progress:
@@ -90,7 +123,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
               kmax: int = 64, keep_samples: int = DEFAULT_KEEP_SAMPLES, progress: bool = True,
               figure: bool = True, title: str | None = None,
               attrs: Mapping[str, Any] | None = None, lyapunov_cells: str = "all",
-              allow_large: bool = False):
+              allow_large: bool = False, xarray: bool = True):
     """run_plane(fmu, x, y; transient, record, settings, init, ...) -> xarray.Dataset
 
     Cell map of the parameter plane ``x × y`` (each ``"NAME:START:STOP:N"``, an :class:`Axis`
@@ -122,10 +155,13 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
 
         allow_large=False: run even beyond the default size limits
             (:func:`gearsim.validate.check_size`).
+        xarray=True: return the xarray Dataset; False: the same plane as a
+            :class:`gearsim.compute.dataset.PlaneData` (numpy arrays), and xarray is never
+            imported (the command line's way: it only needs the files and a summary).
 
     Every input is checked before anything is written (:func:`gearsim.validate.check_plane`;
     a refusal is a :class:`gearsim.settings.UsageError`).
-    Returns the assembled Dataset (also written to ``out/plane.nc``).
+    Returns the assembled Dataset (also written to ``out/plane.nc``), or its PlaneData.
     Raises ``KeyboardInterrupt`` on Ctrl-C after the finished blocks are safely on disk.
     """
     from .. import validate
@@ -160,12 +196,13 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
     # anything is written.
     session = connect(scheduler, path) if scheduler is not None else None
     try:
-        return _run(spec, md, settings, xa, ya, rows, cols, pathlib.Path(out), path, resume,
-                    workers, scheduler, session, progress, figure, title, attrs)
+        plane = _run(spec, md, settings, xa, ya, rows, cols, pathlib.Path(out), path, resume,
+                     workers, scheduler, session, progress, figure, title, attrs)
     finally:
         if session is not None:
             with contextlib.suppress(Exception):
                 session[0].close(timeout=CLOSE_S)
+    return plane.to_xarray() if xarray else plane
 
 
 def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, scheduler, session,
@@ -185,9 +222,13 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
     if workers is None and scheduler is None and pending:
         # No cluster for a plane one process does faster (the cluster's start-up dominates).
         spp = int(settings.get("steps_per_period", _start_value(md, "steps_per_period", 128)))
+        # λ₁ is on for the last LLE_WARMUP transient periods and the recorded window (at
+        # most: with lyapunov_cells="aperiodic" for fewer).
         serial, seconds = serial_is_faster(sum(b.size for b in pending),
                                            spec.transient + spec.record,
-                                           lyapunov=bool(spec.lyapunov), steps_per_period=spp)
+                                           lyapunov=bool(spec.lyapunov), steps_per_period=spp,
+                                           lyapunov_periods=min(spec.transient, LLE_WARMUP)
+                                           + spec.record)
         if serial:
             workers = 0
             auto = (f"serial (chosen: about {seconds:.1g} s in one process, less than "
@@ -195,11 +236,14 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
             if progress:
                 print(f"plane: {sum(b.size for b in pending)} cells, {auto}", file=sys.stderr)
     bar = _Progress(xa.n * ya.n, sum(b.size for b in blocks if b.id in results), progress)
+    # Serial only: on a cluster this thread would import dask meanwhile.
+    serial_here = workers == 0 and scheduler is None
+    prefetch = _FigureImport() if figure and pending and serial_here else None
     started = time.perf_counter()
     startup = 0.0
     try:
         if pending:
-            if workers == 0 and scheduler is None:
+            if serial_here:
                 for b in pending:
                     res = compute_block(spec, b)
                     store.write(res)
@@ -210,25 +254,31 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
                                      path, session)
     except KeyboardInterrupt:
         bar.close()
+        if prefetch is not None:
+            prefetch.wait()
         print(f"\nplane: interrupted; {len(results)} of {len(blocks)} blocks are in {store.dir} "
               "(rerun with --resume to finish)", file=sys.stderr)
         raise
     bar.close()
     wall = time.perf_counter() - started
+    if prefetch is not None:
+        prefetch.wait()
 
     cluster = scheduler or auto or ("serial" if workers == 0 else
                                     f"LocalCluster({workers or default_workers()} workers)")
-    ds = assemble(spec, blocks, results, wall=wall, cluster=cluster,
-                  extra={"cluster_start_seconds": round(startup, 3),
-                         "cells_computed_last_run": sum(b.size for b in pending), **(attrs or {})})
-    write_outputs(ds, out, figure=figure, title=title)
+    plane = assemble_data(spec, blocks, results, wall=wall, cluster=cluster,
+                          extra={"cluster_start_seconds": round(startup, 3),
+                                 "cells_computed_last_run": sum(b.size for b in pending),
+                                 **(attrs or {})})
+    write_outputs(plane, out, figure=figure, title=title)
     store.commit()
-    return ds
+    return plane
 
 
 def write_outputs(ds, out: str | os.PathLike, *, figure: bool = True,
                   title: str | None = None) -> None:
-    """``plane.nc``, ``plane.csv`` and (``figure``) ``plane.png`` in ``out``."""
+    """``plane.nc``, ``plane.csv`` and (``figure``) ``plane.png`` in ``out`` (``ds``: an
+    xarray Dataset or a :class:`gearsim.compute.dataset.PlaneData`)."""
     out = pathlib.Path(out)
     write_netcdf(ds, out / "plane.nc")
     write_csv(ds, out / "plane.csv")
