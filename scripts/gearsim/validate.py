@@ -740,13 +740,26 @@ def _meta_command(folder: pathlib.Path, file: str, command: str) -> bool:
     return isinstance(meta, dict) and meta.get("command", command) == command
 
 
+def _block_store_kind(folder: pathlib.Path) -> str | None:
+    """"plane" or "basins": what the block store ``folder/blocks`` holds (None if none)."""
+    import json
+
+    try:
+        key = json.loads((folder / "blocks" / "plane.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return str(key.get("kind", "plane")) if isinstance(key, dict) else None
+
+
 #: The results of each command, by command name.
 RESULTS: dict[str, Results] = {
     "sweep": Results(("sweep.csv", "summary.csv", "detail.csv", "sweep.png", "meta.json"),
                      lambda f: _meta_command(f, "meta.json", "sweep")),
     "plane": Results(("plane.nc", "plane.csv", "plane.png", "blocks", "blocks.old"),
-                     lambda f: (f / "blocks" / "plane.json").is_file()
-                     or (f / "plane.nc").is_file()),
+                     lambda f: _block_store_kind(f) == "plane" or (f / "plane.nc").is_file()),
+    "basins": Results(("basins.nc", "basins.csv", "attractors.csv", "basins.png", "blocks",
+                       "blocks.old"),
+                      lambda f: _block_store_kind(f) == "basins" or (f / "basins.nc").is_file()),
     "couple": Results(("history.csv", "summary.json", "speeds.png", "mesh.png", "runup.png",
                        "history.f64"),
                       lambda f: (f / "summary.json").is_file() or (f / "history.csv").is_file()),
@@ -942,7 +955,8 @@ def check_plane_args(args, *, fmu_path: str | os.PathLike, limits: Limits | None
     workers = check_workers(args.workers, scheduler=getattr(args, "scheduler", None))
     check_scheduler(getattr(args, "scheduler", None))
     block = check_block(getattr(args, "block", None))
-    out = check_destination(args.out, "plane")
+    out = check_destination(args.out, "basins" if getattr(args, "command", "") == "basins"
+                            else "plane")
     est = estimate_plane(x.n, y.n, record=record, keep_samples=keep, columns=_columns(md),
                          workers=_cores() if workers is None else workers)
     check_size(est, limits if limits is not None else Limits.here(out),
@@ -1020,6 +1034,129 @@ def check_plane(fmu: str | os.PathLike, x: Any, y: Any, *, out: Any, transient: 
         lyapunov=lyapunov, observe=observe, block=block, eps1=eps1, eps2=eps2, kmax=kmax,
         keep_samples=keep_samples, allow_large=allow_large)
     return check_plane_args(args, fmu_path=fmu, limits=limits)
+
+
+def _start_value_name(md, name: str, option: str, given: Any) -> str:
+    """``name`` checked as a start value of ``md`` (a state's initial value, set before
+    initialization: not a parameter or input) for a basin map's axes and ties."""
+    var = find_variable(md, name, option, to_set=True)
+    if var.causality in ("parameter", "input") or not settable(var):
+        what = f"a {var.causality}" if var.causality in ("parameter", "input") else kind(var)
+        raise UsageError(option, given, f"a start value of a state (e.g. delta13, "
+                                        f"delta13_rate); {name} is {what} (a plane over "
+                                        "parameters is gear plane)")
+    if var.type != "Real":
+        raise UsageError(option, given, f"a Real start value ({name} is {var.type})")
+    return name
+
+
+def basin_axis_text(md, text: Any, default: str) -> Any:
+    """A basin axis ``LO:HI:N`` without a name gets ``default`` (``NAME:LO:HI:N`` and tuples
+    pass unchanged)."""
+    if isinstance(text, str) and len(text.split(":")) == 3:
+        return f"{default}:{text}"
+    return text
+
+
+def default_basin_axes(md, observe: str | None = "delta13") -> tuple[str, str]:
+    """The default axes of a basin map: the observed variable and its rate (Δ13, Δ13′ for
+    CombiningGear; the first recorded variable and its rate otherwise, x, x′ for
+    SpurGearPair)."""
+    vs = variables(md)
+    name = observe if observe in vs else None
+    if name is None:
+        rec = [v.name[len("poincare_"):-3] for v in md.modelVariables
+               if v.name.startswith("poincare_") and v.name.endswith("[1]")]
+        name = next((r for r in rec if r in vs), observe or "delta13")
+    return name, f"{name}_rate"
+
+
+def check_basins_args(args, *, fmu_path: str | os.PathLike, limits: Limits | None = None
+                      ) -> dict[str, Any]:
+    """Every input of ``gear basins`` (:func:`gearsim.cli.basins.register`'s options) checked
+    before anything runs: the axes (start values of states; ``LO:HI:N`` takes the default
+    names, :func:`default_basin_axes`), the ties ``NAME=AXIS`` (a start value that takes an
+    axis's value in every cell), ``--set`` naming neither, the matching tolerances, then every
+    check of ``gear plane`` (:func:`check_plane_args`, with the destination of ``basins``) and
+    the FMU's own checks at the corners with the ties applied. Raises :class:`UsageError`."""
+    md = read_description(fmu_path)
+    dx, dy = default_basin_axes(md, getattr(args, "observe", None))
+    args.x = basin_axis_text(md, args.x, dx)
+    args.y = basin_axis_text(md, args.y, dy)
+    x = check_axis(md, args.x, "--x")
+    y = check_axis(md, args.y, "--y")
+    _start_value_name(md, x.name, "--x", args.x)
+    _start_value_name(md, y.name, "--y", args.y)
+    ties: list[tuple[str, str]] = []
+    for item in getattr(args, "tie", None) or []:
+        if isinstance(item, (tuple, list)):
+            name, axis = (str(v).strip() for v in item)
+            text = f"{name}={axis}"
+        else:
+            text = str(item)
+            name, sep, axis = (s.strip() for s in text.partition("="))
+            if not sep or not name or not axis:
+                raise UsageError("--tie", text, "NAME=AXIS, e.g. delta23=delta13")
+        if axis not in (x.name, y.name):
+            raise UsageError("--tie", text, f"NAME=AXIS with AXIS one of the axes "
+                                            f"({x.name}, {y.name})")
+        _start_value_name(md, name, "--tie", text)
+        if name in (x.name, y.name) or name in (n for n, _ in ties):
+            raise UsageError("--tie", text, f"a variable that is not an axis and not tied "
+                                            f"twice ({name} is already set)")
+        ties.append((name, axis))
+    raw = dict(args.settings or {})
+    for name in raw:
+        if name in (x.name, y.name) or name in (n for n, _ in ties):
+            raise UsageError(f"--set {name}", raw[name], f"a variable that is neither an axis "
+                                                        "nor tied (the grid sets it per cell)")
+    match_tol = check_real("--match-tol", getattr(args, "match_tol", 0.02), high=1.0)
+    cloud_tol = check_real("--cloud-tol", getattr(args, "cloud_tol", 0.25), high=1.0)
+    keep = getattr(args, "keep_samples", None)
+    if keep is None:  # the default: min(--record, 128)
+        keep = min(check_record(args.record), 128)
+    plane_args = argparse_namespace(args, command="basins", init="fixed", keep_samples=keep)
+    checked = check_plane_args(plane_args, fmu_path=fmu_path, limits=limits)
+    if ties:
+        base = {**_run_values(md, getattr(args, "lyapunov", None)), **checked["settings"]}
+        subjects = {"lyapunov": "--lyapunov"} if "lyapunov" not in checked["settings"] else {}
+        subjects.update({n: "--tie" for n, _ in ties})
+        for xv in _ends(x):
+            for yv in _ends(y):
+                values = {x.name: xv, y.name: yv}
+                values.update({n: values[a] for n, a in ties})
+                check_instance(fmu_path, [{**base, **values}], md=md, subjects=subjects,
+                               given=raw)
+    return {**checked, "ties": tuple(ties), "match_tol": match_tol, "cloud_tol": cloud_tol}
+
+
+def argparse_namespace(args, **override: Any):
+    """A copy of the namespace ``args`` with ``override`` applied."""
+    import argparse
+
+    return argparse.Namespace(**{**vars(args), **override})
+
+
+def check_basins(fmu: str | os.PathLike, x: Any, y: Any, *, out: Any, transient: Any = 1000,
+                 record: Any = 200, settings: Mapping[str, Any] | None = None,
+                 ties: Any = (), workers: Any = None, scheduler: str | None = None,
+                 lyapunov: Any = 2, observe: str | None = "delta13", block: Any = None,
+                 eps1: Any = 1e-2, eps2: Any = 1e-4, kmax: Any = 64, keep_samples: Any = 128,
+                 match_tol: Any = 0.02, cloud_tol: Any = 0.25, allow_large: bool = False,
+                 limits: Limits | None = None) -> dict[str, Any]:
+    """The checks of :func:`check_basins_args` for the notebook API, with the keywords of
+    :func:`gearsim.studies.basins.run_basins` (refusals name the options of ``gear basins``)."""
+    import argparse
+
+    if isinstance(ties, Mapping):
+        ties = list(ties.items())
+    args = argparse.Namespace(
+        command="basins", x=x, y=y, out=out, transient=transient, record=record,
+        settings=dict(settings or {}), tie=list(ties or ()), workers=workers,
+        scheduler=scheduler, lyapunov=lyapunov, observe=observe, block=block, eps1=eps1,
+        eps2=eps2, kmax=kmax, keep_samples=keep_samples, match_tol=match_tol,
+        cloud_tol=cloud_tol, allow_large=allow_large)
+    return check_basins_args(args, fmu_path=fmu, limits=limits)
 
 
 def check_sweep(fmu: str | os.PathLike, out: Any, *, param: str, start: Any, stop: Any,
@@ -1236,6 +1373,7 @@ def check_report_args(args, *, fmu_path: Any = None, limits: Limits | None = Non
 #: The commands whose command line :func:`check_command` checks, and how.
 COMMAND_CHECKS: dict[str, Callable[..., dict[str, Any]]] = {
     "plane": check_plane_args,
+    "basins": check_basins_args,
     "sweep": _check_sweep_command,
     "couple": check_couple_args,
     "ssp": check_ssp_args,

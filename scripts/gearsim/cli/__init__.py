@@ -1,6 +1,7 @@
 """``./scripts/gear`` (the ``gear`` entry point): the command line of the harness.
 
 Subcommands: ``sweep`` (bifurcation diagram with λ₁), ``plane`` (parameter-plane cell map),
+``basins`` (basins of attraction over a grid of start values),
 ``paper`` (figure presets), ``couple`` (a drivetrain run-up co-simulated with motor and load
 FMUs), ``ssp`` (write that drivetrain as an SSP file) and ``report`` (the index page of a
 results folder). Run ``./scripts/gear SUBCOMMAND --help``.
@@ -18,7 +19,7 @@ from typing import Sequence
 
 from ..settings import UsageError
 from ..validate import EXIT_USAGE, add_size_option, check_command
-from . import couple, paper, plane, report, sweep
+from . import basins, couple, paper, plane, report, sweep
 from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
 
 __all__ = ["main", "build_parser"]
@@ -42,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     add_size_option(sweep.register(sub))
     add_size_option(plane.register(sub))
+    add_size_option(basins.register(sub))
     paper.register(sub)
     add_size_option(couple.register(sub))
     report.register(sub)

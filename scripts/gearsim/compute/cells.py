@@ -205,12 +205,11 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
     kept: list[np.ndarray | None] = [None] * n
     ncols = None
     settings = dict(spec.settings)
-    xname, yname = spec.x.name, spec.y.name
     fresh = True  # the next cell starts from the fixed initial state
     lazy = dataclasses.replace(spec, lyapunov=0) if two_pass else spec
     for k, (iy, ix) in enumerate(cells):
         t_start = time.perf_counter()
-        values = {xname: spec.x.centre(ix), yname: spec.y.centre(iy)}
+        values = spec.cell_values(ix, iy)
         try:
             if spec.init == "fixed":
                 fresh = True

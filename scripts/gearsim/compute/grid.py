@@ -190,11 +190,29 @@ class PlaneSpec:
     #: "all": λ₁ over the recorded window of every cell; "aperiodic": only for the cells that
     #: need it to be classified (see :func:`compute_block`).
     lyapunov_cells: str = "all"
+    #: Start values tied to an axis, ((name, axis name), ...): ``name`` takes the value of
+    #: that axis in every cell (e.g. Δ23 = Δ13 for a basin map on the symmetric subspace).
+    ties: tuple[tuple[str, str], ...] = ()
+    #: "plane", or "basins" for a basin map (in the settings hash, so neither command takes
+    #: the other's blocks for its own).
+    kind: str = "plane"
+
+    def cell_values(self, ix: int, iy: int) -> dict[str, Any]:
+        """The values of cell (iy, ix): the two axes' centres and the variables tied to them."""
+        values = {self.x.name: self.x.centre(ix), self.y.name: self.y.centre(iy)}
+        values.update({name: values[axis] for name, axis in self.ties})
+        return values
 
     def key(self) -> dict[str, Any]:
         """The settings that must match for a resumed plane (the FMU by content, not path)."""
         d = dataclasses.asdict(self)
         d.pop("fmu")
+        if not self.ties:
+            d.pop("ties")  # a plane keeps the settings hash it always had
+        if self.kind == "plane":
+            d.pop("kind")
+        else:
+            d["ties"] = [list(t) for t in self.ties]
         d["x"] = self.x.text()
         d["y"] = self.y.text()
         d["settings"] = {k: v for k, v in self.settings}

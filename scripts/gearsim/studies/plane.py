@@ -54,10 +54,10 @@ __all__ = ["run_plane", "write_outputs"]
 class _Progress:
     """Cells done, rate and time left on stderr (tqdm)."""
 
-    def __init__(self, total: int, done: int, enabled: bool) -> None:
+    def __init__(self, total: int, done: int, enabled: bool, desc: str = "plane") -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, initial=done, unit="cell", desc="plane", file=sys.stderr,
+        self.bar = tqdm(total=total, initial=done, unit="cell", desc=desc, file=sys.stderr,
                         disable=not enabled, dynamic_ncols=True, smoothing=0.1,
                         bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} cells "
                                    "[{elapsed}<{remaining}, {rate_fmt}]")
@@ -169,8 +169,11 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
 
 
 def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, scheduler, session,
-         progress, figure, title, attrs):
-    """The plane once its inputs are checked (:func:`run_plane`)."""
+         progress, figure, title, attrs, finish=None, label="plane"):
+    """The plane once its inputs are checked (:func:`run_plane`). ``finish(ds) -> ds``, if
+    given, writes the results instead of :func:`write_outputs` (before the block store is
+    committed; a basin map's files, :mod:`gearsim.studies.basins`); ``label`` names the run in
+    the progress lines."""
     out.mkdir(parents=True, exist_ok=True)
     store = BlockStore(out)
     store.start(spec, resume)
@@ -193,8 +196,9 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
             auto = (f"serial (chosen: about {seconds:.1g} s in one process, less than "
                     "starting a cluster; --workers N forces one)")
             if progress:
-                print(f"plane: {sum(b.size for b in pending)} cells, {auto}", file=sys.stderr)
-    bar = _Progress(xa.n * ya.n, sum(b.size for b in blocks if b.id in results), progress)
+                print(f"{label}: {sum(b.size for b in pending)} cells, {auto}", file=sys.stderr)
+    bar = _Progress(xa.n * ya.n, sum(b.size for b in blocks if b.id in results), progress,
+                    desc=label)
     started = time.perf_counter()
     startup = 0.0
     try:
@@ -210,7 +214,7 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
                                      path, session)
     except KeyboardInterrupt:
         bar.close()
-        print(f"\nplane: interrupted; {len(results)} of {len(blocks)} blocks are in {store.dir} "
+        print(f"\n{label}: interrupted; {len(results)} of {len(blocks)} blocks are in {store.dir} "
               "(rerun with --resume to finish)", file=sys.stderr)
         raise
     bar.close()
@@ -221,7 +225,10 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
     ds = assemble(spec, blocks, results, wall=wall, cluster=cluster,
                   extra={"cluster_start_seconds": round(startup, 3),
                          "cells_computed_last_run": sum(b.size for b in pending), **(attrs or {})})
-    write_outputs(ds, out, figure=figure, title=title)
+    if finish is None:
+        write_outputs(ds, out, figure=figure, title=title)
+    else:
+        ds = finish(ds)
     store.commit()
     return ds
 
