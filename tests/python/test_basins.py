@@ -103,6 +103,12 @@ def test_two_period_1_orbits_inside_the_hysteresis_loop(spur, tmp_path):
     assert [int(r[4]) for r in atts[1:]] == list(cells)
     assert (out / "basins.png").stat().st_size > 10_000
     assert_same_basins(ds, load_basins(out))
+    # The index page lists the attractors with their basins.
+    from gearsim.store.report import write_index
+
+    page = write_index(tmp_path).read_text()
+    assert "basins (attractors)" in page and "loop/basins.png" in page
+    assert f"A1 P1 (λ₁ = {ds['attractor_lle'].values[0]:+.3g}): {cells[0]} cells" in page
 
 
 def test_cells_equal_a_plane_over_the_start_values(spur, tmp_path):
@@ -313,3 +319,25 @@ def test_combining_gear_starts_tied_to_the_symmetric_subspace(tmp_path):
     assert np.all(np.isfinite(s)) and np.ptp(s[..., 0]) > 0
     np.testing.assert_array_equal(s[..., 0], s[..., 2])
     np.testing.assert_array_equal(s[..., 1], s[..., 3])
+
+
+def test_combining_gear_inside_the_sweeps_hysteresis_loop_has_both_attractors(tmp_path):
+    """ω = 0.95, Eₙ = 0.6, inside the hysteresis loop of ./scripts/run's sweep (up: Period-2,
+    down: chaos): the first starts of the two basins of that run's map (out/basins), on the
+    symmetric subspace where the sweeps run, reach one attractor each."""
+    if not GEAR.is_file():
+        pytest.fail(f"{GEAR} not found: run ./scripts/package first", pytrace=False)
+    ds = run_basins(str(GEAR), "delta13:-0.8:-0.7:1", "delta13_rate:-1:0:2", out=tmp_path / "h",
+                    ties={"delta23": "delta13", "delta23_rate": "delta13_rate"},
+                    settings={"omega": 0.95, "En": 0.6}, transient=1000, record=128,
+                    workers=0, progress=False, figure=False)
+    assert ds.sizes["attractor"] == 2 and list(ds["attractor_cells"].values) == [1, 1]
+    labels = {str(c) + (str(int(p)) if c == "P" else ""): float(lam) for c, p, lam in zip(
+        ds["attractor_class"].values, ds["attractor_period"].values,
+        ds["attractor_lle"].values)}
+    assert set(labels) == {"P2", "chaos"}, labels
+    assert abs(labels["P2"]) < 1e-3 and labels["chaos"] > 0.01, labels
+    # The Period-2 is the up sweep's: Δ13 between -0.3456 and 0.4641 (out/sweep/sweep.csv).
+    p2 = int(np.nonzero(ds["attractor_class"].values == "P")[0][0])
+    low, high = ds["attractor_low"].values[p2, 0], ds["attractor_high"].values[p2, 0]
+    assert (low, high) == pytest.approx((-0.3456, 0.4641), abs=2e-4)

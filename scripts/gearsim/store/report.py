@@ -3,8 +3,9 @@
 Writes ``OUT/index.html`` linking every figure found under ``OUT`` (``*.png``, newest layout
 first: the main job's sweep and plane, then anything else), each with the settings of its
 ``meta.json`` or the plane store's attributes when present and, for sweeps and planes, the
-class counts of its ``summary.csv`` / ``plane.csv``; at the top, a table of the class counts of
-every sweep (per direction) and plane. Self-contained, no network resources.
+class counts of its ``summary.csv`` / ``plane.csv`` (a basin map: its attractors, from
+``attractors.csv``); at the top, a table of the class counts of every sweep (per direction)
+and plane and of the attractors of every basin map. Self-contained, no network resources.
 """
 
 from __future__ import annotations
@@ -64,6 +65,24 @@ def _settings(folder: pathlib.Path) -> str:
     return html.escape(json.dumps(keep, indent=1, ensure_ascii=False)[:1500])
 
 
+def _attractors(csv_path: pathlib.Path) -> tuple[int, str]:
+    """(cells, 'A1 P2 (λ₁ = -0.0002): 29 cells; …') of a basin map's attractors.csv."""
+    total, parts = 0, []
+    with csv_path.open(newline="") as f:
+        for row in csv.DictReader(f):
+            cells = int(row.get("cells") or 0)
+            total += cells
+            label = f"P{row['period']}" if row.get("class") == "P" else row.get("class", "")
+            lam = row.get("lle", "nan")
+            lam = "" if lam in ("", "nan") else f" (λ₁ = {float(lam):+.3g})"
+            parts.append(f"{row.get('attractor', '')} {label}{lam}: {cells} cells")
+    basins = csv_path.with_name("basins.csv")
+    if basins.exists():  # every cell, the unassigned ones included
+        with basins.open(newline="") as f:
+            total = sum(1 for _ in csv.DictReader(f))
+    return total, "; ".join(parts)
+
+
 def _summary(out: pathlib.Path) -> list[str]:
     """The class counts of every sweep (summary.csv) and plane (plane.csv) under ``out``, as
     an HTML table."""
@@ -77,6 +96,11 @@ def _summary(out: pathlib.Path) -> list[str]:
             what = f"{kind} ({html.escape(key)})" if key else kind
             rows.append(f"<tr><td><a href='#{rel}'>{rel}</a></td><td>{what}</td>"
                         f"<td>{sum(counts.values())}</td><td>{html.escape(_text(counts))}</td></tr>")
+    for path in sorted(out.rglob("attractors.csv")):
+        rel = html.escape(str(path.parent.relative_to(out)))
+        cells, text = _attractors(path)
+        rows.append(f"<tr><td><a href='#{rel}'>{rel}</a></td><td>basins (attractors)</td>"
+                    f"<td>{cells}</td><td>{html.escape(text)}</td></tr>")
     if not rows:
         return []
     return ["<h2>Class counts</h2>",
@@ -106,6 +130,9 @@ def write_index(out: pathlib.Path, title: str = "CombiningGear results") -> path
         for name in ("summary.csv", "plane.csv"):
             if (folder / name).exists():
                 parts.append(f"<p><b>{name}</b>: {html.escape(_counts(folder / name))}</p>")
+        if (folder / "attractors.csv").exists():
+            text = _attractors(folder / "attractors.csv")[1]
+            parts.append(f"<p><b>attractors.csv</b>: {html.escape(text)}</p>")
         settings = _settings(folder)
         if settings:
             parts.append(f"<pre>{settings}</pre>")
