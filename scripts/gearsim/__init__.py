@@ -6,21 +6,23 @@ From Python (a notebook, a script)::
     import gearsim
     ds = gearsim.sweep("CombiningGear", "omega", [0.90, 0.95, 1.00], settings={"En": 0.6})
     grid = gearsim.plane("CombiningGear", "En:0.3:1.6:4", "b:0:0.12:3", workers=0)
+    bas = gearsim.basins("SpurGearPair", "x:0:1.5:6", "x_rate:-1.2:0.3:6",
+                         settings={"Fa": 0.05, "omega": 0.76}, workers=0)
 
-Both return xarray Datasets (:func:`sweep`, :func:`plane`). The command line is ``gear``
-(``./scripts/gear``, :mod:`gearsim.cli`).
+All return xarray Datasets (:func:`sweep`, :func:`plane`, :func:`basins`). The command line
+is ``gear`` (``./scripts/gear``, :mod:`gearsim.cli`).
 
 Layout, imports pointing one way (each layer imports only those before it):
 
 - base: :mod:`gearsim.paths`, :mod:`gearsim.settings`, :mod:`gearsim.atomic`,
   :mod:`gearsim.fmilog`, :mod:`gearsim.fmu` (one FMU instance in mesh periods);
 - :mod:`gearsim.compute`: grid, cells and blocks (all a dask worker imports), sweeps,
-  classification, xarray assembly;
+  classification, attractors of basin maps, xarray assembly;
 - :mod:`gearsim.store`: block store, NetCDF, CSV, the index page;
 - :mod:`gearsim.distribute`: blocks on a dask cluster;
 - :mod:`gearsim.coupling`: the co-simulation master, the SSP drivetrain, run-ups;
 - :mod:`gearsim.plot`: figures;
-- :mod:`gearsim.studies`: whole runs into a results folder (plane, sweep);
+- :mod:`gearsim.studies`: whole runs into a results folder (plane, sweep, basins);
 - :mod:`gearsim.presets`: the paper's figures;
 - :mod:`gearsim.cli`: the command line, imported by nothing else.
 
@@ -33,12 +35,13 @@ from __future__ import annotations
 import os
 from typing import Any, Mapping, Sequence
 
-__all__ = ["sweep", "plane", "GearFMU", "FMUError", "resolve_fmu", "load_plane", "read_sweep",
-           "orbit_diagram", "lyapunov"]
+__all__ = ["sweep", "plane", "basins", "GearFMU", "FMUError", "resolve_fmu", "load_plane",
+           "read_sweep", "orbit_diagram", "lyapunov", "load_basins"]
 
 _LAZY = {
     "GearFMU": "gearsim.fmu", "FMUError": "gearsim.fmu", "resolve_fmu": "gearsim.fmu",
-    "load_plane": "gearsim.store.plane_files", "read_sweep": "gearsim.store.sweep_files",
+    "load_plane": "gearsim.store.plane_files", "load_basins": "gearsim.store.basins_files",
+    "read_sweep": "gearsim.store.sweep_files",
     "orbit_diagram": "gearsim.compute.sweep", "lyapunov": "gearsim.compute.sweep",
 }
 
@@ -121,3 +124,29 @@ def plane(fmu: str | os.PathLike, x: Any, y: Any, *, transient: int = 1000, reco
     with tempfile.TemporaryDirectory(prefix="gearsim-plane-") as tmp:
         return run_plane(fmu, x, y, transient=transient, record=record, settings=settings,
                          out=tmp, progress=progress, **options)
+
+
+def basins(fmu: str | os.PathLike, x: Any, y: Any, *, transient: int = 1000, record: int = 200,
+           settings: Mapping[str, Any] | None = None, out: str | os.PathLike | None = None,
+           progress: bool = False, **options: Any):
+    """``basins(fmu, x, y; transient, record, settings, out=None, ...) -> xarray.Dataset``
+
+    The basin map of ``./scripts/gear basins`` (:func:`gearsim.studies.basins.run_basins`,
+    whose keyword arguments ``options`` takes: ties, workers, lyapunov, lyapunov_cells, block,
+    match_tol, cloud_tol, keep_samples, …): ``x`` and ``y`` are start values
+    ``"NAME:LO:HI:N"`` (or ``"LO:HI:N"`` for the observed variable and its rate). With ``out``
+    the files go there (``resume=True`` continues an interrupted map); without, it runs in a
+    temporary folder that is removed afterwards (no figure). Returns the Dataset (dims ``y``,
+    ``x``, ``attractor``; ``basin``, ``attractor_class``, ``attractor_period``,
+    ``attractor_lle``, …)."""
+    from .studies.basins import run_basins
+
+    if out is not None:
+        return run_basins(fmu, x, y, transient=transient, record=record, settings=settings,
+                          out=out, progress=progress, **options)
+    import tempfile
+
+    options.setdefault("figure", False)
+    with tempfile.TemporaryDirectory(prefix="gearsim-basins-") as tmp:
+        return run_basins(fmu, x, y, transient=transient, record=record, settings=settings,
+                          out=tmp, progress=progress, **options)

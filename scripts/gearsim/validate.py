@@ -72,6 +72,7 @@ __all__ = [
     "add_size_option", "check_block", "check_plane_args", "check_sweep_args", "check_plane",
     "check_command", "COMMAND_CHECKS", "check_sweep", "check_values", "check_couple_args",
     "check_ssp_args", "check_paper_args", "check_report_args",
+    "check_basins_args", "check_basins", "default_basin_axes",
     "INT32_MIN", "INT32_MAX", "MIN_RECORD",
 ]
 
@@ -1050,7 +1051,7 @@ def _start_value_name(md, name: str, option: str, given: Any) -> str:
     return name
 
 
-def basin_axis_text(md, text: Any, default: str) -> Any:
+def _basin_axis_text(text: Any, default: str) -> Any:
     """A basin axis ``LO:HI:N`` without a name gets ``default`` (``NAME:LO:HI:N`` and tuples
     pass unchanged)."""
     if isinstance(text, str) and len(text.split(":")) == 3:
@@ -1081,8 +1082,8 @@ def check_basins_args(args, *, fmu_path: str | os.PathLike, limits: Limits | Non
     the FMU's own checks at the corners with the ties applied. Raises :class:`UsageError`."""
     md = read_description(fmu_path)
     dx, dy = default_basin_axes(md, getattr(args, "observe", None))
-    args.x = basin_axis_text(md, args.x, dx)
-    args.y = basin_axis_text(md, args.y, dy)
+    args.x = _basin_axis_text(args.x, dx)
+    args.y = _basin_axis_text(args.y, dy)
     x = check_axis(md, args.x, "--x")
     y = check_axis(md, args.y, "--y")
     _start_value_name(md, x.name, "--x", args.x)
@@ -1115,7 +1116,7 @@ def check_basins_args(args, *, fmu_path: str | os.PathLike, limits: Limits | Non
     keep = getattr(args, "keep_samples", None)
     if keep is None:  # the default: min(--record, 128)
         keep = min(check_record(args.record), 128)
-    plane_args = argparse_namespace(args, command="basins", init="fixed", keep_samples=keep)
+    plane_args = _namespace(args, command="basins", init="fixed", keep_samples=keep)
     checked = check_plane_args(plane_args, fmu_path=fmu_path, limits=limits)
     if ties:
         base = {**_run_values(md, getattr(args, "lyapunov", None)), **checked["settings"]}
@@ -1130,7 +1131,7 @@ def check_basins_args(args, *, fmu_path: str | os.PathLike, limits: Limits | Non
     return {**checked, "ties": tuple(ties), "match_tol": match_tol, "cloud_tol": cloud_tol}
 
 
-def argparse_namespace(args, **override: Any):
+def _namespace(args, **override: Any):
     """A copy of the namespace ``args`` with ``override`` applied."""
     import argparse
 

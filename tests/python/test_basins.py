@@ -341,3 +341,11 @@ def test_combining_gear_inside_the_sweeps_hysteresis_loop_has_both_attractors(tm
     p2 = int(np.nonzero(ds["attractor_class"].values == "P")[0][0])
     low, high = ds["attractor_low"].values[p2, 0], ds["attractor_high"].values[p2, 0]
     assert (low, high) == pytest.approx((-0.3456, 0.4641), abs=2e-4)
+
+
+def test_notebook_basins_returns_the_dataset_without_files(spur):
+    import gearsim
+
+    ds = gearsim.basins(spur, X, Y, workers=0, **{k: v for k, v in FAST.items()
+                                                  if k != "progress"})
+    assert ds.sizes["attractor"] == 2 and int(ds["attractor_cells"].sum()) == 36
