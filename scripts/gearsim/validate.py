@@ -1112,7 +1112,7 @@ def check_basins_args(args, *, fmu_path: str | os.PathLike, limits: Limits | Non
             raise UsageError(f"--set {name}", raw[name], f"a variable that is neither an axis "
                                                         "nor tied (the grid sets it per cell)")
     match_tol = check_real("--match-tol", getattr(args, "match_tol", 0.02), high=1.0)
-    cloud_tol = check_real("--cloud-tol", getattr(args, "cloud_tol", 0.25), high=1.0)
+    cloud_tol = check_real("--cloud-tol", getattr(args, "cloud_tol", 0.1), high=1.0)
     keep = getattr(args, "keep_samples", None)
     if keep is None:  # the default: min(--record, 128)
         keep = min(check_record(args.record), 128)
@@ -1143,7 +1143,7 @@ def check_basins(fmu: str | os.PathLike, x: Any, y: Any, *, out: Any, transient:
                  ties: Any = (), workers: Any = None, scheduler: str | None = None,
                  lyapunov: Any = 2, observe: str | None = "delta13", block: Any = None,
                  eps1: Any = 1e-2, eps2: Any = 1e-4, kmax: Any = 64, keep_samples: Any = 128,
-                 match_tol: Any = 0.02, cloud_tol: Any = 0.25, allow_large: bool = False,
+                 match_tol: Any = 0.02, cloud_tol: Any = 0.1, allow_large: bool = False,
                  limits: Limits | None = None) -> dict[str, Any]:
     """The checks of :func:`check_basins_args` for the notebook API, with the keywords of
     :func:`gearsim.studies.basins.run_basins` (refusals name the options of ``gear basins``)."""

@@ -8,7 +8,8 @@
   apart although both are Period-1 with λ₁ ≈ −ζ;
 - the matching on synthetic samples: distinct Period-1 (and Period-2) orbits are distinct
   attractors, one cycle seen in another phase is one, two samplings of one chaotic set are one,
-  disjoint clouds are two, unconverged and failed cells belong to none;
+  disjoint clouds are two, windows that sampled parts of one chaotic set are merged into it,
+  unconverged and failed cells belong to none;
 - a basin map whose client is killed mid-run and resumed with ``--resume`` equals the
   uninterrupted map, every block computed once;
 - bad options are refused in one line with exit status 2 before anything is written.
@@ -26,7 +27,8 @@ import time
 import numpy as np
 import pytest
 
-from gearsim.compute.attractors import FAILED, UNCONVERGED, identify, same_cloud, same_cycle
+from gearsim.compute.attractors import (FAILED, UNCONVERGED, identify, same_cloud, same_cycle,
+                                       within_cloud)
 from gearsim.compute.grid import CLASS_CODE
 from gearsim.paths import REPO_ROOT
 from gearsim.store.basins_files import load_basins
@@ -183,10 +185,11 @@ def test_chaotic_clouds_match_by_overlap_and_distinct_clouds_do_not():
     a = henon(128, (0.1, 0.1))
     b = henon(128, (-0.3, 0.05))  # the same attractor, other points of it
     far = a * 0.2 + [3.0, 0.0]  # a distinct (smaller, shifted) set
-    half = a[a[:, 0] > 0.3]  # only part of the attractor: its box is not the other's
-    assert same_cloud(a, b) and not same_cloud(a, far)
+    shrunk = 0.6 * a  # boxes overlapping by 60 %, but not one set
+    assert same_cloud(a, b) and not same_cloud(a, far) and not same_cloud(a, shrunk)
+    assert within_cloud(a[a[:, 0] > 0.3], b)  # a part of the attractor lies on it
     codes, periods, lle, samples = _grid([("chaos", 0, 0.4, a), ("QP", 0, 0.0, b),
-                                          ("chaos", 0, 0.4, far), ("chaos", 0, 0.4, half),
+                                          ("chaos", 0, 0.4, far), ("chaos", 0, 0.4, shrunk),
                                           ("unconverged", 0, np.nan, a),
                                           ("failed", 0, np.nan, np.full((4, 2), np.nan))])
     res = identify(codes, periods, lle, samples)
@@ -349,3 +352,17 @@ def test_notebook_basins_returns_the_dataset_without_files(spur):
     ds = gearsim.basins(spur, X, Y, workers=0, **{k: v for k, v in FAST.items()
                                                   if k != "progress"})
     assert ds.sizes["attractor"] == 2 and int(ds["attractor_cells"].sum()) == 36
+
+
+def test_parts_of_one_chaotic_set_are_merged_by_their_pooled_clouds():
+    """Cells that each sampled a different part of one attractor (left and right halves of the
+    Hénon attractor) found two attractors on their own; pooled with cells that sampled all of
+    it, they are one."""
+    a = henon(256, (0.1, 0.1))
+    left, right = a[a[:, 0] < 0.2][:96], a[a[:, 0] >= 0.2][:96]
+    assert not same_cloud(left, right)
+    cells = [("chaos", 0, 0.4, left), ("chaos", 0, 0.4, right), ("chaos", 0, 0.4, a[:128]),
+             ("chaos", 0, 0.4, henon(128, (0.2, 0.0)))]
+    res = identify(*_grid(cells))
+    assert len(res.attractors) == 1 and res.attractors[0].cells == 4
+    assert res.attractors[0].first == (0, 0)

@@ -45,7 +45,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="periodic cells are on one attractor when their cycles' points are "
                         "within TOL of the map's largest amplitude per coordinate "
                         "(Hausdorff; default %(default)s)")
-    p.add_argument("--cloud-tol", type=float, default=0.25, metavar="TOL",
+    p.add_argument("--cloud-tol", type=float, default=0.1, metavar="TOL",
                    help="aperiodic cells are on one attractor when 90 %% of each sample "
                         "cloud lies within TOL of the larger cloud's extent of the other "
                         "(and their boxes overlap; default %(default)s)")

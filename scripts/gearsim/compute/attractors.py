@@ -26,8 +26,9 @@ Aperiodic cells (QP or chaos)
     (a) their bounding boxes overlap in every coordinate by at least :data:`BOX_OVERLAP` of
     the wider box (or both widths are below ``tol``), and (b) the cloud distance — the larger
     of the :data:`CLOUD_QUANTILE` quantiles of the nearest-neighbour distances from one cloud
-    to the other and back — is at most ``cloud_tol`` (default 0.25) times the larger cloud's
-    extent. A quantile rather than the maximum: two finite samplings of one chaotic set differ
+    to the other and back — is at most ``cloud_tol`` (default 0.1) times the larger cloud's
+    extent. (Two windows of 128 samples of one chaotic attractor of CombiningGear, the worked
+    example of the README, are 0.024–0.047 of its extent apart by this measure.) A quantile rather than the maximum: two finite samplings of one chaotic set differ
     in their outliers, while a distinct attractor leaves most of its points far from the
     other's. QP and chaos cells may match each other (λ₁ over a finite window can fall on
     either side of the zero band); an attractor's class is the majority of its cells', and
@@ -41,7 +42,9 @@ Order
     Cells are visited row by row (the grid's order, whatever the blocks and workers); each is
     compared with the members found so far of every attractor of its kind (up to
     :data:`MEMBERS_COMPARED` per attractor) and joins the first that matches, else founds a new
-    attractor. The attractors are then numbered by decreasing cell count (ties: first cell
+    attractor. Aperiodic attractors whose pooled clouds (those members' samples together)
+    match, or one of which lies on the other, are then merged, as a cell that sampled only part of a chaotic set may have founded
+    one of its own. The attractors are numbered by decreasing cell count (ties: first cell
     first): ``A1`` is the largest basin.
 
 Pure numpy.
@@ -56,7 +59,7 @@ import numpy as np
 
 from .grid import CLASS_CODE
 
-__all__ = ["Attractor", "Basins", "identify", "same_cycle", "same_cloud", "UNCONVERGED",
+__all__ = ["Attractor", "Basins", "identify", "same_cycle", "same_cloud", "within_cloud", "UNCONVERGED",
            "FAILED", "DEFAULT_TOL", "DEFAULT_CLOUD_TOL", "legend_label", "names"]
 
 #: Labels of the cells that belong to no attractor.
@@ -65,13 +68,19 @@ FAILED = -2
 #: Hausdorff tolerance of periodic signatures (scaled coordinates).
 DEFAULT_TOL = 0.02
 #: Cloud distance of aperiodic signatures, as a fraction of the larger cloud's extent.
-DEFAULT_CLOUD_TOL = 0.25
+DEFAULT_CLOUD_TOL = 0.1
 #: Quantile of the nearest-neighbour distances in the cloud distance.
 CLOUD_QUANTILE = 0.9
 #: Least overlap of two clouds' bounding boxes per coordinate, as a fraction of the wider.
 BOX_OVERLAP = 0.5
 #: Members of an attractor a new cell is compared with (its first ones).
 MEMBERS_COMPARED = 4
+#: Nearest-neighbour distances of a part of a cloud to a pooled cloud count against this
+#: fraction of ``cloud_tol`` (:func:`within_cloud`): the pooled cloud of two or more windows is
+#: at least twice as dense as one window, so its points are about half as far apart.
+WITHIN_FRACTION = 0.5
+#: Points of a pooled cloud kept (:func:`_merge_clouds`).
+MAX_POOLED = 1024
 #: Floor of the column scales G_j.
 SCALE_FLOOR = 1e-12
 
@@ -145,6 +154,21 @@ def same_cloud(a: np.ndarray, b: np.ndarray, cloud_tol: float = DEFAULT_CLOUD_TO
     return q <= cloud_tol * spread
 
 
+def within_cloud(small: np.ndarray, big: np.ndarray, cloud_tol: float = DEFAULT_CLOUD_TOL,
+                 tol: float = DEFAULT_TOL) -> bool:
+    """True if the cloud ``small`` lies on the cloud ``big`` (scaled coordinates; ``big``
+    pooled from several windows): its box inside ``big``'s grown by ``cloud_tol`` × ``big``'s
+    extent, and the :data:`CLOUD_QUANTILE` quantile of the nearest-neighbour distances from
+    ``small`` to ``big`` ≤ :data:`WITHIN_FRACTION` × ``cloud_tol`` × that extent (a part of an
+    attractor, e.g. a window that sampled one lobe of it)."""
+    spread = max(float(np.max(np.ptp(big, axis=0))), tol)
+    margin = cloud_tol * spread
+    if np.any(small.min(0) < big.min(0) - margin) or np.any(small.max(0) > big.max(0) + margin):
+        return False
+    d = np.max(np.abs(small[:, None, :] - big[None, :, :]), axis=2)
+    return float(np.quantile(d.min(axis=1), CLOUD_QUANTILE)) <= WITHIN_FRACTION * margin
+
+
 def _signature(samples: np.ndarray, code: int, period: int) -> np.ndarray | None:
     """The cell's signature (unscaled): its last k finite samples for a Period-k, its finite
     samples for QP/chaos; None when it has too few."""
@@ -208,6 +232,7 @@ def identify(codes: np.ndarray, periods: np.ndarray, lle: np.ndarray, samples: n
                 att["signatures"].append(u)
             labels[iy, ix] = home
 
+    found = _merge_clouds(found, labels, cloud_tol, tol)
     order = sorted(range(len(found)), key=lambda n: (-len(found[n]["members"]),
                                                     found[n]["members"][0]))
     renumber = {old: new for new, old in enumerate(order)}
@@ -232,6 +257,51 @@ def identify(codes: np.ndarray, periods: np.ndarray, lle: np.ndarray, samples: n
             cells=len(members), first=members[0], points=att["raw"][0],
             low=every.min(axis=0), high=every.max(axis=0)))
     return Basins(out, attractors, scale)
+
+
+def _merge_clouds(found: list[dict], labels: np.ndarray, cloud_tol: float, tol: float
+                  ) -> list[dict]:
+    """Merge aperiodic attractors whose pooled clouds (the signatures of their first
+    :data:`MEMBERS_COMPARED` members together, and of the attractors merged into them) match
+    or one of which lies on the other (:func:`within_cloud`), until no pair does: a cell whose
+    own window sampled only part of a chaotic set may have founded an attractor of its own,
+    which the pooled sampling shows to be one. Relabels ``labels`` in place; returns the
+    attractors left."""
+    pooled = {n: np.concatenate(att["signatures"]) for n, att in enumerate(found)
+              if att["kind"] == "aperiodic"}
+    into = {n: n for n in range(len(found))}
+    merged = True
+    while merged:
+        merged = False
+        keys = sorted(pooled)
+        for i, a in enumerate(keys):
+            for b in keys[i + 1:]:
+                pa, pb = pooled[a], pooled[b]
+                if (same_cloud(pa, pb, cloud_tol, tol) or within_cloud(pa, pb, cloud_tol, tol)
+                        or within_cloud(pb, pa, cloud_tol, tol)):
+                    for n, home in into.items():
+                        if home == b:
+                            into[n] = a
+                    found[a]["members"].extend(found[b]["members"])
+                    found[a]["raw"].extend(found[b]["raw"])
+                    pooled[a] = np.concatenate([pa, pb])[:MAX_POOLED]
+                    del pooled[b]
+                    merged = True
+                    break
+            if merged:
+                break
+    if all(into[n] == n for n in into):
+        return found
+    kept = [n for n in range(len(found)) if into[n] == n]
+    index = {old: new for new, old in enumerate(kept)}
+    old_labels = labels.copy()
+    for n in range(len(found)):
+        labels[old_labels == n] = index[into[n]]
+    for n in kept:  # row-major order of the members again
+        pairs = sorted(zip(found[n]["members"], range(len(found[n]["raw"]))))
+        found[n]["raw"] = [found[n]["raw"][k] for _, k in pairs]
+        found[n]["members"] = [m for m, _ in pairs]
+    return [found[n] for n in kept]
 
 
 def legend_label(index: int, att: Attractor) -> str:

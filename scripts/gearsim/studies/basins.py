@@ -67,7 +67,7 @@ def run_basins(fmu: str | os.PathLike, x: Axis | str | Sequence[Any],
             "delta13_rate"}``: starts on the symmetric subspace Δ13 = Δ23).
         keep_samples=None: samples kept per cell, min(record, 128) by default (the signature
             of an aperiodic cell; a Period-k needs k).
-        match_tol=0.02, cloud_tol=0.25: the matching tolerances
+        match_tol=0.02, cloud_tol=0.1: the matching tolerances
             (:mod:`gearsim.compute.attractors`).
         lyapunov_cells="aperiodic": λ₁ for the cells that need it (see the module docstring);
             "all": every cell over its recorded window.
