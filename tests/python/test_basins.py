@@ -366,3 +366,21 @@ def test_parts_of_one_chaotic_set_are_merged_by_their_pooled_clouds():
     res = identify(*_grid(cells))
     assert len(res.attractors) == 1 and res.attractors[0].cells == 4
     assert res.attractors[0].first == (0, 0)
+
+
+def test_a_plane_keeps_its_settings_hash_and_a_basin_map_has_its_own():
+    import dataclasses
+
+    from gearsim.compute.grid import Axis, PlaneSpec
+
+    plane = PlaneSpec(fmu="f", fmu_sha256="0", model="m", x=Axis.parse("x:0:1:2"),
+                      y=Axis.parse("x_rate:0:1:2"), transient=1, record=8, settings=(),
+                      init="fixed", block_rows=1, block_cols=2, lyapunov=0, observe="x",
+                      eps1=1e-2, eps2=1e-4, kmax=64, keep_samples=8)
+    assert "ties" not in plane.key() and "kind" not in plane.key()
+    basins = dataclasses.replace(plane, kind="basins")
+    tied = dataclasses.replace(basins, ties=(("delta23", "x"),))
+    assert basins.key()["kind"] == "basins" and "ties" not in basins.key()
+    assert tied.key()["ties"] == [["delta23", "x"]]
+    assert len({plane.digest(), basins.digest(), tied.digest()}) == 3
+    assert tied.cell_values(1, 0) == {"x": 0.75, "x_rate": 0.25, "delta23": 0.75}

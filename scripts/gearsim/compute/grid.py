@@ -207,12 +207,13 @@ class PlaneSpec:
         """The settings that must match for a resumed plane (the FMU by content, not path)."""
         d = dataclasses.asdict(self)
         d.pop("fmu")
-        if not self.ties:
-            d.pop("ties")  # a plane keeps the settings hash it always had
+        # A plane (no ties, kind "plane") keeps the settings hash it always had.
+        if self.ties:
+            d["ties"] = [list(t) for t in self.ties]
+        else:
+            d.pop("ties")
         if self.kind == "plane":
             d.pop("kind")
-        else:
-            d["ties"] = [list(t) for t in self.ties]
         d["x"] = self.x.text()
         d["y"] = self.y.text()
         d["settings"] = {k: v for k, v in self.settings}
