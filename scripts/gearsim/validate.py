@@ -1091,8 +1091,10 @@ def check_basins_args(args, *, fmu_path: str | os.PathLike, limits: Limits | Non
     ties: list[tuple[str, str]] = []
     for item in getattr(args, "tie", None) or []:
         if isinstance(item, (tuple, list)):
+            text = "=".join(str(v) for v in item)
+            if len(item) != 2:
+                raise UsageError("--tie", text, "NAME=AXIS, e.g. delta23=delta13")
             name, axis = (str(v).strip() for v in item)
-            text = f"{name}={axis}"
         else:
             text = str(item)
             name, sep, axis = (s.strip() for s in text.partition("="))

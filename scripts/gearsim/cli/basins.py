@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
 
     ds = run_basins(
         args.fmu, args.x, args.y, out=args.out, transient=args.transient, record=args.record,
-        settings=settings, ties=[tuple(t.split("=", 1)) for t in args.tie], workers=args.workers,
+        settings=settings, ties=list(args.tie), workers=args.workers,
         scheduler=args.scheduler, resume=args.resume, lyapunov=args.lyapunov,
         lyapunov_cells=args.lyapunov_cells, observe=args.observe, block=args.block,
         eps1=args.eps1, eps2=args.eps2, kmax=args.kmax, keep_samples=args.keep_samples,

@@ -48,7 +48,7 @@ def run_basins(fmu: str | os.PathLike, x: Axis | str | Sequence[Any],
                y: Axis | str | Sequence[Any], *, out: str | os.PathLike,
                transient: int = 1000, record: int = 200,
                settings: Mapping[str, Any] | None = None,
-               ties: Sequence[tuple[str, str]] | Mapping[str, str] = (),
+               ties: Sequence[tuple[str, str] | str] | Mapping[str, str] = (),
                workers: int | None = None, scheduler: str | None = None, resume: bool = False,
                lyapunov: int = 2, lyapunov_cells: str = "aperiodic", observe: str = "delta13",
                block: str | tuple[int, int] | None = None, eps1: float = 1e-2,
@@ -62,7 +62,8 @@ def run_basins(fmu: str | os.PathLike, x: Axis | str | Sequence[Any],
     the default names: the observed variable and its rate) at the parameters ``settings``.
 
     Keyword arguments (as :func:`gearsim.studies.plane.run_plane`'s where they share a name)
-        ties=(): ``[(name, axis), ...]`` or ``{name: axis}``: the start value ``name`` equals
+        ties=(): ``[(name, axis), ...]``, ``["name=axis", ...]`` or ``{name: axis}``: the
+            start value ``name`` equals
             that axis's value in every cell (``{"delta23": "delta13", "delta23_rate":
             "delta13_rate"}``: starts on the symmetric subspace Δ13 = Δ23).
         keep_samples=None: samples kept per cell, min(record, 128) by default (the signature
