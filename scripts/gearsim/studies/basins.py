@@ -63,9 +63,9 @@ def run_basins(fmu: str | os.PathLike, x: Axis | str | Sequence[Any],
 
     Keyword arguments (as :func:`gearsim.studies.plane.run_plane`'s where they share a name)
         ties=(): ``[(name, axis), ...]``, ``["name=axis", ...]`` or ``{name: axis}``: the
-            start value ``name`` equals
-            that axis's value in every cell (``{"delta23": "delta13", "delta23_rate":
-            "delta13_rate"}``: starts on the symmetric subspace Δ13 = Δ23).
+            start value ``name`` equals that axis's value in every cell (``{"delta23":
+            "delta13", "delta23_rate": "delta13_rate"}``: starts on the symmetric subspace
+            Δ13 = Δ23).
         keep_samples=None: samples kept per cell, min(record, 128) by default (the signature
             of an aperiodic cell; a Period-k needs k).
         match_tol=0.02, cloud_tol=0.1: the matching tolerances
