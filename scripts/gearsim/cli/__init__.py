@@ -3,6 +3,7 @@
 Subcommands: ``sweep`` (bifurcation diagram with λ₁), ``plane`` (parameter-plane cell map),
 ``orbit`` (a Period-k orbit by Newton shooting), ``continue`` (a branch of them with its
 bifurcations), ``curves`` (its PD and fold points in a second parameter),
+``basins`` (basins of attraction over a grid of start values),
 ``paper`` (figure presets), ``couple`` (a drivetrain run-up co-simulated with motor and load
 FMUs), ``ssp`` (write that drivetrain as an SSP file) and ``report`` (the index page of a
 results folder). Run ``./scripts/gear SUBCOMMAND --help``.
@@ -20,7 +21,7 @@ from typing import Sequence
 
 from ..settings import UsageError
 from ..validate import EXIT_USAGE, add_size_option, check_command
-from . import continue_, couple, curves, orbit, paper, plane, report, sweep
+from . import basins, continue_, couple, curves, orbit, paper, plane, report, sweep
 from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
 
 __all__ = ["main", "build_parser"]
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     add_size_option(sweep.register(sub))
     add_size_option(plane.register(sub))
+    add_size_option(basins.register(sub))
     paper.register(sub)
     add_size_option(couple.register(sub))
     report.register(sub)
