@@ -57,6 +57,13 @@ def register(subparsers) -> argparse.ArgumentParser:
                         "for cells whose first half of the window is not periodic, over the "
                         "second half (faster; periodic cells then have no λ₁, so a periodic "
                         "orbit unstable across the symmetric subspace is not flagged)")
+    p.add_argument("--ensemble", type=int, default=0, metavar="N",
+                   help="cells per FMU instance, integrated in lockstep in the CPU's vector "
+                        "lanes (same results as one by one): at most N members (1: cell by "
+                        "cell, the single-instance path); default 0: chosen for this CPU "
+                        "(8 per lane: 64 with AVX-512, 32 with AVX2). Cells that cannot be "
+                        "members (--init continuation, adaptive, energy_balance, axes that "
+                        "change the mesh period within a block, ...) run one by one")
     p.add_argument("--eps1", type=float, default=1e-2,
                    help="periodicity tolerance (paper ε₁; default %(default)s)")
     p.add_argument("--eps2", type=float, default=1e-4,
@@ -87,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume, out=args.out, lyapunov=args.lyapunov, observe=args.observe,
             block=args.block, eps1=args.eps1, eps2=args.eps2, kmax=args.kmax,
             keep_samples=args.keep_samples, progress=not args.no_progress, title=args.title,
-            lyapunov_cells=args.lyapunov_cells, allow_large=getattr(args, "allow_large", False))
+            lyapunov_cells=args.lyapunov_cells, allow_large=getattr(args, "allow_large", False),
+            ensemble=args.ensemble)
     except UsageError:
         raise  # one line, exit status 2 (gearsim.cli.main)
     except (ValueError, FileNotFoundError) as exc:

@@ -21,6 +21,17 @@ Initial states (``init``)
     after a failed one starts afresh. Because blocks are independent, the result does not depend
     on the number of workers, on the order in which blocks finish, or on interruptions.
 
+Ensembles
+    With ``init="fixed"`` on an FMU with ensembles (CombiningGear), the cells of a block that
+    share the mesh period (all of a row of an Eₙ × ω plane, all of a block when neither axis
+    changes it) run as the members of ensembles of up to ``spec.ensemble`` members (0: as many
+    as :func:`gearsim.compute.ensemble.default_size` chooses for this CPU; 1: cell by cell),
+    following the same schedule of doSteps as a single cell, so that every cell's samples, λ₁
+    and class are those it has alone, bit for bit (:mod:`gearsim.compute.ensemble`). The other
+    cells — ``init="continuation"`` (each cell starts from its neighbour's state), options an
+    ensemble lacks (:func:`gearsim.compute.ensemble.reason_not`), cells whose mesh period no
+    other cell of the block shares — run one by one.
+
 Each worker process loads the FMU once and reuses the instance for all its cells (``reset()``
 per cell), as in fmpy's ``examples/parameter_variation.py``.
 """
@@ -36,6 +47,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .ensemble import MEMBER_CAPACITY
 from .grid import CLASS_CODE, Block, PlaneSpec
 
 #: Per-process cache of open FMU instances, keyed by (FMU sha256, lyapunov, observe). It lives
@@ -103,6 +115,19 @@ def _rate(m0: tuple[float, float], m1: tuple[float, float]) -> tuple[float, floa
     return ((m1[0] - m0[0]) / dt, dt) if dt > 0 else (math.nan, None)
 
 
+def _record(fmu, periods: int) -> np.ndarray:
+    """``fmu.poincare(periods)`` in doSteps of at most MEMBER_CAPACITY periods: the steps of
+    an ensemble member (whose recorder holds the last 16 samples of a step), so that a cell
+    computed alone and as a member gets the same bits (the end of a doStep rounds the last
+    piece of its last period)."""
+    parts = []
+    while periods > 0:
+        c = min(periods, MEMBER_CAPACITY)
+        parts.append(fmu.poincare(c))
+        periods -= c
+    return np.concatenate(parts) if parts else fmu.poincare(0)
+
+
 def _run_cell(fmu, spec: PlaneSpec, values: Mapping[str, Any], fresh: bool,
               settings: Mapping[str, Any], switchable: bool, classify):
     """Simulate one cell; returns (samples, λ₁, window in mesh periods, classification).
@@ -114,7 +139,7 @@ def _run_cell(fmu, spec: PlaneSpec, values: Mapping[str, Any], fresh: bool,
     samples agree to the last bit across modes (a chaotic orbit would amplify even a rounding
     difference of the step sizes): the transient in steps of ≤ 128 periods but its last
     w = LLE_WARMUP periods in one step; the recorded window as its first half, w periods, and
-    the rest.
+    the rest, each in doSteps of at most MEMBER_CAPACITY periods (:func:`_record`).
     """
     opts = dict(eps1=spec.eps1, eps2=spec.eps2, kmax=spec.kmax)
     if fresh or spec.init == "fixed":
@@ -140,12 +165,12 @@ def _run_cell(fmu, spec: PlaneSpec, values: Mapping[str, Any], fresh: bool,
     rest = spec.record - first
     w2 = min(LLE_WARMUP, rest - 1)
     m_start = _marks(fmu)
-    head = fmu.poincare(first)
+    head = _record(fmu, first)
     if mode == "aperiodic" and classify(head, None, **opts).cls != "P":
         turn(True)
-    mid = fmu.poincare(w2)
+    mid = _record(fmu, w2)
     m_mid = _marks(fmu)
-    tail = fmu.poincare(rest - w2)
+    tail = _record(fmu, rest - w2)
     m_end = _marks(fmu)
     samples = np.concatenate([head, mid, tail])
     if mode in ("all", "fixed"):
@@ -181,10 +206,15 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
     the same bit for bit whether the perturbation is on or off. On an FMU whose ``lyapunov``
     is fixed, it is on for the whole run ("aperiodic" then reruns non-periodic cells).
 
+    Cells that can run as ensemble members do (module docstring, "Ensembles"), with the
+    same results.
+
     Returns a dict of arrays in the block's cell order: ``iy``, ``ix``, ``class`` (codes of
     :data:`CLASSES`), ``period`` (0 unless P), ``lle``, ``lle_window`` (mesh periods λ₁ was
     averaged over; 0 if none), ``samples`` (cells × keep × columns, NaN-padded),
-    ``message``, ``detail``, ``seconds``; and ``columns``, ``block``, ``worker``.
+    ``message``, ``detail``, ``seconds`` (for ensemble members their ensemble's time shared
+    equally); and ``columns``, ``block``, ``worker``, ``members`` (cells computed as ensemble
+    members).
     """
     from .classify import classify
 
@@ -206,11 +236,63 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
     ncols = None
     settings = dict(spec.settings)
     xname, yname = spec.x.name, spec.y.name
+
+    def cell_values(k: int) -> dict[str, float]:
+        iy, ix = cells[k]
+        return {xname: spec.x.centre(ix), yname: spec.y.centre(iy)}
+
+    def store(k: int, samples, exponent: float, win: int, result) -> bool:
+        """Fills cell k's entries; False if the classification failed it."""
+        nonlocal ncols
+        samples = np.asarray(samples, dtype=float)
+        ncols = samples.shape[1]
+        kept[k] = samples[-keep:]
+        lle[k] = exponent
+        window[k] = win if math.isfinite(exponent) else 0
+        codes[k] = CLASS_CODE[result.cls]
+        period[k] = int(result.period) if result.cls == "P" and result.period else 0
+        details[k] = str(result.detail or "")
+        if result.cls == "failed":
+            messages[k] = details[k]
+            return False
+        return True
+
+    def store_failure(k: int, message: str) -> None:
+        codes[k] = CLASS_CODE["failed"]
+        period[k] = 0
+        lle[k] = math.nan
+        window[k] = 0
+        messages[k] = message
+
+    done = [False] * n
+    members = 0
+    for group in _ensemble_groups(spec, blob, cells, cell_values, settings, switchable):
+        from .ensemble import run_members
+
+        t_start = time.perf_counter()
+        try:
+            out = run_members(_ensemble_fmu(spec, blob), spec, (xname, yname),
+                              [[cell_values(k)[xname], cell_values(k)[yname]] for k in group],
+                              settings, classify, LLE_WARMUP)
+        except Exception:  # noqa: BLE001 - the ensemble could not be set up: cell by cell
+            continue
+        share = (time.perf_counter() - t_start) / len(group)
+        for k, res in zip(group, out):
+            if isinstance(res, str):
+                store_failure(k, res)
+            else:
+                store(k, *res)
+            seconds[k] = share
+            done[k] = True
+        members += len(group)
+
     fresh = True  # the next cell starts from the fixed initial state
     lazy = dataclasses.replace(spec, lyapunov=0) if two_pass else spec
-    for k, (iy, ix) in enumerate(cells):
+    for k in range(n):
+        if done[k]:
+            continue
         t_start = time.perf_counter()
-        values = {xname: spec.x.centre(ix), yname: spec.y.centre(iy)}
+        values = cell_values(k)
         try:
             if spec.init == "fixed":
                 fresh = True
@@ -220,25 +302,9 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
                 # Not periodic: λ₁ tells QP from chaos; same fixed start, same trajectory.
                 samples, exponent, win, result = _run_cell(
                     _worker_fmu(spec, blob), spec, values, True, settings, False, classify)
-            samples = np.asarray(samples, dtype=float)
-            ncols = samples.shape[1]
-            kept[k] = samples[-keep:]
-            lle[k] = exponent
-            window[k] = win if math.isfinite(exponent) else 0
-            codes[k] = CLASS_CODE[result.cls]
-            period[k] = int(result.period) if result.cls == "P" and result.period else 0
-            details[k] = str(result.detail or "")
-            if result.cls == "failed":
-                messages[k] = details[k]
-                fresh = True
-            else:
-                fresh = False
+            fresh = not store(k, samples, exponent, win, result)
         except Exception as exc:  # noqa: BLE001 - a failed cell never aborts the plane
-            codes[k] = CLASS_CODE["failed"]
-            period[k] = 0
-            lle[k] = math.nan
-            window[k] = 0
-            messages[k] = failure_message(exc)
+            store_failure(k, failure_message(exc))
             fresh = True
         seconds[k] = time.perf_counter() - t_start
     if ncols is None:
@@ -262,7 +328,76 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
         "columns": np.array(_columns(fmu, spec), dtype=str)[:ncols],
         "worker": f"{os.uname().nodename}:{os.getpid()}",
         "spec": spec.digest(),
+        "members": members,
     }
+
+
+def ensemble_size(spec: PlaneSpec) -> int:
+    """The largest ensemble a block of ``spec`` uses (1: cell by cell): ``spec.ensemble``, or
+    for 0 :func:`gearsim.compute.ensemble.default_size`; 1 for ``init="continuation"``."""
+    from .ensemble import MAX_MEMBERS, default_size
+
+    if spec.init != "fixed":
+        return 1
+    size = int(getattr(spec, "ensemble", 0) or 0)
+    return max(1, min(MAX_MEMBERS, size if size > 0 else default_size()))
+
+
+#: Per-process cache of the axes that change the mesh period, keyed by the plane's digest.
+_PERIOD_AXES: dict[str, tuple[str, ...] | None] = {}
+
+
+def _ensemble_fmu(spec: PlaneSpec, blob: bytes | None):
+    from ..fmu import GearFMU, local_fmu
+
+    key = (spec.fmu_sha256, -1, spec.observe)
+    fmu = _FMU_CACHE.get(key)
+    if fmu is None:
+        fmu = GearFMU(local_fmu(spec.fmu, spec.fmu_sha256, blob),
+                      instance_name=f"plane{os.getpid()}ens", lyapunov=0, observe=spec.observe)
+        _FMU_CACHE[key] = fmu
+    return fmu
+
+
+def _ensemble_groups(spec: PlaneSpec, blob, cells, cell_values, settings, switchable
+                     ) -> list[list[int]]:
+    """The cells of a block (indices) that run together as ensembles: cells sharing the mesh
+    period, in chunks of at most :func:`ensemble_size` members (as equal as possible); the
+    others are left to the cell path."""
+    from .ensemble import in_range, period_axes, reason_not
+
+    size = ensemble_size(spec)
+    if size < 2 or len(cells) < 2:
+        return []
+    fmu = _ensemble_fmu(spec, blob)
+    xname, yname = spec.x.name, spec.y.name
+    if reason_not(fmu, (xname, yname), settings, spec.lyapunov, switchable) is not None:
+        return []
+    digest = spec.digest()
+    if digest not in _PERIOD_AXES:
+        try:
+            _PERIOD_AXES[digest] = period_axes(fmu, settings, {
+                xname: (spec.x.centre(0), spec.x.centre(spec.x.n - 1)),
+                yname: (spec.y.centre(0), spec.y.centre(spec.y.n - 1))})
+        except Exception:  # noqa: BLE001 - e.g. a refused value: no ensembles
+            _PERIOD_AXES[digest] = None
+    paxes = _PERIOD_AXES[digest]
+    if paxes is None:
+        return []
+    buckets: dict[tuple[float, ...], list[int]] = {}
+    for k in range(len(cells)):
+        values = cell_values(k)
+        if not all(in_range(fmu, name, x) for name, x in values.items()):
+            continue
+        buckets.setdefault(tuple(values[a] for a in paxes), []).append(k)
+    groups = []
+    for idx in buckets.values():
+        if len(idx) < 2:
+            continue
+        parts = -(-len(idx) // size)
+        step = -(-len(idx) // parts)
+        groups.extend(idx[i:i + step] for i in range(0, len(idx), step))
+    return groups
 
 
 def _columns(fmu, spec: PlaneSpec) -> list[str]:

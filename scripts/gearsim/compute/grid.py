@@ -190,11 +190,16 @@ class PlaneSpec:
     #: "all": λ₁ over the recorded window of every cell; "aperiodic": only for the cells that
     #: need it to be classified (see :func:`compute_block`).
     lyapunov_cells: str = "all"
+    #: Largest ensemble of cells per FMU instance (0: chosen for this CPU, 1: cell by cell);
+    #: not part of the result (members give the bits of single cells), so not of the key.
+    ensemble: int = 0
 
     def key(self) -> dict[str, Any]:
-        """The settings that must match for a resumed plane (the FMU by content, not path)."""
+        """The settings that must match for a resumed plane (the FMU by content, not path,
+        and not how many cells share an instance)."""
         d = dataclasses.asdict(self)
         d.pop("fmu")
+        d.pop("ensemble")
         d["x"] = self.x.text()
         d["y"] = self.y.text()
         d["settings"] = {k: v for k, v in self.settings}

@@ -90,7 +90,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
               kmax: int = 64, keep_samples: int = DEFAULT_KEEP_SAMPLES, progress: bool = True,
               figure: bool = True, title: str | None = None,
               attrs: Mapping[str, Any] | None = None, lyapunov_cells: str = "all",
-              allow_large: bool = False):
+              allow_large: bool = False, ensemble: int = 0):
     """run_plane(fmu, x, y; transient, record, settings, init, ...) -> xarray.Dataset
 
     Cell map of the parameter plane ``x × y`` (each ``"NAME:START:STOP:N"``, an :class:`Axis`
@@ -122,6 +122,8 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
 
         allow_large=False: run even beyond the default size limits
             (:func:`gearsim.validate.check_size`).
+        ensemble=0: at most this many cells per FMU instance as ensemble members (same
+            results; 1: cell by cell; 0: chosen for this CPU, see :mod:`gearsim.compute.cells`).
 
     Every input is checked before anything is written (:func:`gearsim.validate.check_plane`;
     a refusal is a :class:`gearsim.settings.UsageError`).
@@ -139,6 +141,8 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
         eps1=eps1, eps2=eps2, kmax=kmax, keep_samples=keep_samples, allow_large=allow_large)
     md = checked["md"]
     xa, ya = Axis.of(x), Axis.of(y)
+    if not 0 <= int(ensemble) <= 64:
+        raise ValueError(f"ensemble {ensemble!r}: expected 0 (chosen for this CPU) … 64")
     if lyapunov not in (0, 1, 2):
         raise ValueError(f"lyapunov {lyapunov!r}: expected 0, 1 or 2")
     if transient < 0 or record < 2:
@@ -151,7 +155,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
         settings=tuple(sorted(settings.items())),
         init=init, block_rows=rows, block_cols=cols, lyapunov=int(lyapunov), observe=observe,
         eps1=float(eps1), eps2=float(eps2), kmax=int(kmax), keep_samples=int(keep_samples),
-        lyapunov_cells=lyapunov_cells)
+        lyapunov_cells=lyapunov_cells, ensemble=int(ensemble))
     if lyapunov_cells not in ("all", "aperiodic"):
         raise ValueError(f"lyapunov_cells {lyapunov_cells!r}: expected 'all' or 'aperiodic'")
     check_names(md, spec)
