@@ -400,6 +400,29 @@ def rate_fmu(fmu: Fmu, en, om, periods: int, locate: bool, lyapunov: int) -> np.
     return len(en) * periods / (clocks() - t0)
 
 
+def rate_fmu_ensemble(fmu: Fmu, en, om, periods: int, locate: bool, lyapunov: int,
+                      size: int) -> np.ndarray:
+    """Mesh periods per (wall, CPU) second of the same cells as members of ensembles of at most
+    ``size`` members of one ω (the FMU's ``ensemble_size`` and override slots for En and ω):
+    per ensemble a reset, initialization and one doStep of ``periods``."""
+    rows: dict[float, list[float]] = {}
+    for e, w in zip(en, om):
+        rows.setdefault(float(w), []).append(float(e))
+    t0 = clocks()
+    for w, ens in rows.items():
+        for i in range(0, len(ens), size):
+            part = ens[i:i + size]
+            values = {"locate_contacts": locate, "lyapunov": lyapunov,
+                      "ensemble_size": len(part), "member_vr[1]": fmu.vr("En"),
+                      "member_vr[2]": fmu.vr("omega"), "omega": w}
+            for k, e in enumerate(part, 1):
+                values[f"member_value[{k},1]"] = e
+                values[f"member_value[{k},2]"] = w
+            fmu.start(values)
+            fmu.advance(periods)
+    return len(en) * periods / (clocks() - t0)
+
+
 def run_gear_plane(extra: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """(wall, CPU) seconds of ``./scripts/gear plane`` on the 20 × 20 plane, start-up included
     (CPU: of the command and its worker processes), and the Poincaré samples it stored (ω rows
@@ -474,6 +497,12 @@ def main(argv: list[str] | None = None) -> int:
 
         print("\n== per-cell rate: one cell at a time, 500 periods, 128 substeps")
         en, om = grid(5, 5)
+        # Ensembles of the harness's size for this CPU; ω rows of that many En cells (same
+        # ranges; the rate compares with the 5 x 5 cells' as long as the classes mix alike).
+        from gearsim.compute.ensemble import default_size
+
+        size = default_size()
+        en_e, om_e = grid(size, 5)
         cases = [
             ("numba, no λ₁", "cells", lambda: rate_numba(cell, c, en, om, 500, False, renorm)),
             ("numba, two-trajectory λ₁", "cells",
@@ -484,6 +513,10 @@ def main(argv: list[str] | None = None) -> int:
              lambda: rate_fmu(fmu, en, om, 500, False, 1)),
             ("FMU fmpy, locate on, variational λ₁", "cells",
              lambda: rate_fmu(fmu, en, om, 500, True, 2)),
+            (f"FMU fmpy ensembles of {size}, locate on", "cells",
+             lambda: rate_fmu_ensemble(fmu, en_e, om_e, 500, True, 0, size)),
+            (f"FMU fmpy ensembles of {size}, locate on, variational λ₁", "cells",
+             lambda: rate_fmu_ensemble(fmu, en_e, om_e, 500, True, 2, size)),
             ("numba, no λ₁", "defaults",
              lambda: rate_numba(cell, c, [0.3] * 5, [1.0] * 5, 500, False, renorm)),
             ("FMU fmpy, locate off", "defaults",
@@ -508,7 +541,8 @@ def main(argv: list[str] | None = None) -> int:
             vs_l = f"{r[j] / base_l[j]:>12.2f}" if where == "cells" else f"{'':>12}"
             cols += f"{r[j]:>11,.0f}{r[j] / base[where][j]:>9.2f}{vs_l}"
         print(f"  {label:<42}{where:<10}{cols}")
-    print("  (cells: 5 x 5 centres of En 0.1-0.6 x ω 0.7-0.9; defaults: ω = 1, En = 0.3, 5 runs;"
+    print("  (cells: 5 x 5 centres of En 0.1-0.6 x ω 0.7-0.9, for the ensembles "
+          f"{size} x 5; defaults: ω = 1, En = 0.3, 5 runs;"
           " per CPU s: periods per second of CPU time, less sensitive to other load)")
     if args.skip_plane:
         return 0
@@ -539,8 +573,12 @@ def main(argv: list[str] | None = None) -> int:
             ("numba", lambda: numba_plane("numba", False)),
             ("gear", lambda: gear_plane("gear", ["--lyapunov", "0", "--set",
                                                  "locate_contacts=false"])),
+            ("gear cells", lambda: gear_plane("gear cells", [
+                "--lyapunov", "0", "--set", "locate_contacts=false", "--ensemble", "1"])),
             ("numba λ₁", lambda: numba_plane("numba λ₁", True)),
             ("gear defaults", lambda: gear_plane("gear defaults", [])),
+            ("gear defaults cells", lambda: gear_plane("gear defaults cells",
+                                                       ["--ensemble", "1"])),
         ):
             s = fn()
             best[key] = np.minimum(s, best.get(key, math.inf))
@@ -554,9 +592,12 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         (f"numba, {args.threads} threads, no λ₁", best["numba"], None),
         ("gear plane --lyapunov 0 --set locate_contacts=false", best["gear"], best["numba"]),
+        ("  the same, --ensemble 1 (cell by cell)", best["gear cells"], best["numba"]),
         (f"numba, {args.threads} threads, two-trajectory λ₁ (recorded window)",
          best["numba λ₁"], None),
         ("gear plane (defaults: variational λ₁, locate on)", best["gear defaults"],
+         best["numba λ₁"]),
+        ("  the same, --ensemble 1 (cell by cell)", best["gear defaults cells"],
          best["numba λ₁"]),
     ]
     print(f"  {'what':<62}{'wall s':>8}{'periods/s':>11}{'numba s / this':>16}"

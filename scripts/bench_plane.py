@@ -11,7 +11,10 @@ method (default 0 and 2), and prints
 - mesh periods per second per worker (the sum of the cells' own compute times: comparable with a
   single-threaded native loop at the same settings);
 - the estimated time of a full 150 × 150 paper plane at the measured rate, for 1000 recorded
-  periods and 300 or 1000 transient periods.
+  periods and 300 or 1000 transient periods;
+
+each with the cells as ensemble members (``--ensemble 0``, the harness's default) and cell by
+cell (``--ensemble 1``, the single-instance path), in the same run.
 
 Measures only; asserts nothing. Run it as ``.venv/bin/python scripts/bench_plane.py`` after
 ``./scripts/package`` (``--help`` for the options; ``--json FILE`` also writes the figures).
@@ -30,7 +33,7 @@ PAPER_CELLS = 150 * 150
 
 
 def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, lyapunov: int,
-          workers: int) -> dict:
+          workers: int, ensemble: int = 0) -> dict:
     import numpy as np
 
     from gearsim.studies.plane import run_plane
@@ -39,7 +42,8 @@ def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, l
         t0 = time.perf_counter()
         ds = run_plane(fmu, f"En:0.3:1.6:{n[0]}", f"b:0:0.12:{n[1]}", transient=transient,
                        record=record, settings={"steps_per_period": spp}, lyapunov=lyapunov,
-                       workers=workers, out=out, progress=False, figure=False)
+                       workers=workers, out=out, progress=False, figure=False,
+                       ensemble=ensemble)
         wall = time.perf_counter() - t0
     cells = n[0] * n[1]
     periods = cells * (transient + record)
@@ -48,7 +52,7 @@ def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, l
     cell_seconds = float(np.sum(ds["seconds"].values))
     failed = int((ds["class"].values == 4).sum())
     return {
-        "lyapunov": lyapunov, "workers": workers, "cells": cells,
+        "lyapunov": lyapunov, "workers": workers, "cells": cells, "ensemble": ensemble,
         "periods_per_cell": transient + record, "steps_per_period": spp,
         "wall_s": wall, "cluster_start_s": startup, "compute_s": compute,
         "cells_per_s": cells / wall, "periods_per_s": periods / wall,
@@ -58,12 +62,13 @@ def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, l
     }
 
 
-def paper_strip(fmu: str, workers: int, rows: int) -> int:
+def paper_strip(fmu: str, workers: int, rows: int, ensembles: tuple[int, ...] = (0, 1)) -> int:
     """The paper-resolution estimate: Fig. 5's Eₙ × ω plane at 150 cells along Eₙ and ``rows``
     cells along ω over the same ranges (every 150/rows-th row of the 150 × 150 plane, so its
     share of periodic and chaotic cells is the full plane's), 300 transient + 1000 recorded
     periods, fixed initial state, steps_per_period 128, once without λ₁ and once per λ₁ mode;
-    scaled by 150/rows to the full plane."""
+    scaled by 150/rows to the full plane; with ensembles (``--ensemble 0``, the default) and, for
+    λ₁ on the aperiodic cells, cell by cell (``--ensemble 1``) in the same run."""
     import numpy as np
 
     from gearsim.compute.grid import CLASS_CODE
@@ -71,9 +76,13 @@ def paper_strip(fmu: str, workers: int, rows: int) -> int:
 
     print(f"paper plane estimate: Fig. 5 En:1.2:2.5:150 x omega:0.74:0.825:{rows}, 300 + 1000 "
           f"periods, {workers} workers, scaled by {150 / rows:g} to 150 x 150")
-    for label, kw in (("no λ₁", dict(lyapunov=0)),
-                      ("λ₁ aperiodic cells", dict(lyapunov=2, lyapunov_cells="aperiodic")),
-                      ("λ₁ every cell", dict(lyapunov=2, lyapunov_cells="all"))):
+    cases = [("no λ₁", dict(lyapunov=0)),
+             ("λ₁ aperiodic cells", dict(lyapunov=2, lyapunov_cells="aperiodic")),
+             ("λ₁ every cell", dict(lyapunov=2, lyapunov_cells="all"))]
+    runs = [(f"{label}, ensembles" if e != 1 else f"{label}, cell by cell", dict(kw, ensemble=e))
+            for e in ensembles for label, kw in cases
+            if e != 1 or kw.get("lyapunov_cells") == "aperiodic"]
+    for label, kw in runs:
         with tempfile.TemporaryDirectory(prefix="bench_strip_") as out:
             t0 = time.perf_counter()
             ds = run_plane(fmu, "En:1.2:2.5:150", f"omega:0.74:0.825:{rows}", transient=300,
@@ -83,7 +92,7 @@ def paper_strip(fmu: str, workers: int, rows: int) -> int:
         codes = ds["class"].values
         share = {c: float(np.mean(codes == CLASS_CODE[c])) for c in ("P", "QP", "chaos")}
         with_lle = float(np.mean(np.isfinite(ds["lle"].values)))
-        print(f"  {label:<20} {wall:7.1f} s for {codes.size} cells -> 150 x 150 in "
+        print(f"  {label:<34} {wall:7.1f} s for {codes.size} cells -> 150 x 150 in "
               f"{wall * 150 / rows / 60:5.1f} min; P {share['P']:.0%}, QP {share['QP']:.0%}, "
               f"chaos {share['chaos']:.0%}, λ₁ computed on {with_lle:.0%} of the cells")
     return 0
@@ -98,24 +107,28 @@ def main(argv=None) -> int:
     ap.add_argument("--steps-per-period", type=int, default=128)
     ap.add_argument("--lyapunov", type=int, nargs="+", default=(0, 2), choices=(0, 1, 2))
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--ensemble", type=int, nargs="+", default=(0, 1),
+                    help="ensemble sizes to time (0: the harness's choice for this CPU, 1: cell "
+                         "by cell; default %(default)s)")
     ap.add_argument("--json", type=pathlib.Path, default=None, help="also write the figures here")
     ap.add_argument("--paper-strip", type=int, default=None, metavar="ROWS",
                     help="instead: the paper-resolution estimate on ROWS rows of Fig. 5's plane "
                          "(e.g. 10; see paper_strip)")
     args = ap.parse_args(argv)
     if args.paper_strip:
-        return paper_strip(args.fmu, args.workers, args.paper_strip)
+        return paper_strip(args.fmu, args.workers, args.paper_strip, tuple(args.ensemble))
 
     nx, ny = args.n
     print(f"plane {nx} x {ny} cells (En x b), {args.transient} transient + {args.record} "
           f"recorded mesh periods per cell, steps_per_period {args.steps_per_period}, "
           f"fixed init, {args.workers} workers (LocalCluster, 1 thread each)")
     rows = []
-    for lyap in args.lyapunov:
+    for lyap, ens in [(lyap, ens) for lyap in args.lyapunov for ens in args.ensemble]:
         r = bench(args.fmu, (nx, ny), args.transient, args.record, args.steps_per_period, lyap,
-                  args.workers)
+                  args.workers, ens)
         rows.append(r)
-        print(f"  lyapunov {lyap}: {r['cells']} cells in {r['wall_s']:.1f} s "
+        how = "cell by cell" if ens == 1 else f"ensembles ({ens or 'auto'})"
+        print(f"  lyapunov {lyap}, {how}: {r['cells']} cells in {r['wall_s']:.1f} s "
               f"(cluster start {r['cluster_start_s']:.1f} s): "
               f"{r['cells_per_s']:.1f} cells/s, {r['periods_per_s']:,.0f} mesh periods/s "
               "end to end; "
@@ -128,7 +141,9 @@ def main(argv=None) -> int:
     for r in rows:
         for transient in (300, 1000):
             seconds = PAPER_CELLS * (transient + 1000) / r["periods_per_s_no_startup"]
-            print(f"  lyapunov {r['lyapunov']}, {transient} transient: {seconds / 60:.1f} min "
+            how = "cell by cell" if r["ensemble"] == 1 else "ensembles"
+            print(f"  lyapunov {r['lyapunov']}, {how}, {transient} transient: "
+                  f"{seconds / 60:.1f} min "
                   f"on {r['workers']} workers")
     if args.json:
         from gearsim import atomic
