@@ -23,12 +23,15 @@ scripts/requirements-bench.txt; the FMU never needs it):
 2. times the per-cell rate, mesh periods per second: one cell at a time, 500 periods, 128
    substeps, over 5 × 5 cells of En 0.1-0.6 × ω 0.7-0.9 and at the defaults; numba without and
    with λ₁, the FMU through fmpy (one ``doStep`` of 500 periods per cell, after a reset) with and
-   without contact location and λ₁;
+   without contact location and λ₁; and the FMU's ensembles (the harness's size for this CPU,
+   one ω per ensemble: ω rows of that many En cells over the same ranges), with and without
+   the variational λ₁;
 3. times the 20 × 20 plane En:0.1:0.6:20 × omega:0.7:0.9:20 (300 transient + 200 recorded periods,
    fixed initial state): numba over the cells on ``--threads`` cores (``prange``; JIT compile time
    reported apart) against ``./scripts/gear plane`` end to end (start-up included) with
    ``--lyapunov 0 --set locate_contacts=false``, and numba with the two-trajectory λ₁ over the
    recorded window against the same command with its defaults (variational λ₁, contact location);
+   each command also with ``--ensemble 1`` (cell by cell, the single-instance path);
 4. prints a table with the ratios, all measured in this one run.
 
 Measures only; asserts nothing. On a machine shared with other work only ratios measured in
@@ -533,14 +536,14 @@ def main(argv: list[str] | None = None) -> int:
         fmu.close()
     base = {w: rates["numba, no λ₁", w] for w in ("cells", "defaults")}
     base_l = rates["numba, two-trajectory λ₁", "cells"]
-    print(f"  {'what':<42}{'where':<10}{'periods/s':>11}{'/ numba':>9}{'/ numba λ₁':>12}"
+    print(f"  {'what':<56}{'where':<10}{'periods/s':>11}{'/ numba':>9}{'/ numba λ₁':>12}"
           f"{'per CPU s':>11}{'/ numba':>9}{'/ numba λ₁':>12}")
     for (label, where), r in rates.items():
         cols = ""
         for j in (0, 1):
             vs_l = f"{r[j] / base_l[j]:>12.2f}" if where == "cells" else f"{'':>12}"
             cols += f"{r[j]:>11,.0f}{r[j] / base[where][j]:>9.2f}{vs_l}"
-        print(f"  {label:<42}{where:<10}{cols}")
+        print(f"  {label:<56}{where:<10}{cols}")
     print("  (cells: 5 x 5 centres of En 0.1-0.6 x ω 0.7-0.9, for the ensembles "
           f"{size} x 5; defaults: ω = 1, En = 0.3, 5 runs;"
           " per CPU s: periods per second of CPU time, less sensitive to other load)")

@@ -9,7 +9,8 @@ method (default 0 and 2), and prints
 - cells per second and mesh periods per second, end to end (cluster start-up, the plane, the
   store and CSV) and without the cluster start-up;
 - mesh periods per second per worker (the sum of the cells' own compute times: comparable with a
-  single-threaded native loop at the same settings);
+  single-threaded native loop at the same settings), and per CPU second of all its processes
+  (per core, start-up included; on a loaded machine the figure to compare);
 - the estimated time of a full 150 × 150 paper plane at the measured rate, for 1000 recorded
   periods and 300 or 1000 transient periods;
 
@@ -39,12 +40,14 @@ def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, l
     from gearsim.studies.plane import run_plane
 
     with tempfile.TemporaryDirectory(prefix="bench_plane_") as out:
+        c0 = _cpu()
         t0 = time.perf_counter()
         ds = run_plane(fmu, f"En:0.3:1.6:{n[0]}", f"b:0:0.12:{n[1]}", transient=transient,
                        record=record, settings={"steps_per_period": spp}, lyapunov=lyapunov,
                        workers=workers, out=out, progress=False, figure=False,
                        ensemble=ensemble)
         wall = time.perf_counter() - t0
+        cpu = _cpu() - c0
     cells = n[0] * n[1]
     periods = cells * (transient + record)
     startup = float(ds.attrs["cluster_start_seconds"])
@@ -58,8 +61,17 @@ def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, l
         "cells_per_s": cells / wall, "periods_per_s": periods / wall,
         "cells_per_s_no_startup": cells / compute, "periods_per_s_no_startup": periods / compute,
         "periods_per_s_per_worker": periods / cell_seconds if cell_seconds else float("nan"),
+        "cpu_s": cpu, "periods_per_cpu_s": periods / cpu,
         "failed_cells": failed,
     }
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished child processes (the workers)."""
+    import resource
+
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
 
 
 def paper_strip(fmu: str, workers: int, rows: int, ensembles: tuple[int, ...] = (0, 1)) -> int:
@@ -84,16 +96,20 @@ def paper_strip(fmu: str, workers: int, rows: int, ensembles: tuple[int, ...] = 
             if e != 1 or kw.get("lyapunov_cells") == "aperiodic"]
     for label, kw in runs:
         with tempfile.TemporaryDirectory(prefix="bench_strip_") as out:
+            c0 = _cpu()
             t0 = time.perf_counter()
             ds = run_plane(fmu, "En:1.2:2.5:150", f"omega:0.74:0.825:{rows}", transient=300,
                            record=1000, settings={"steps_per_period": 128}, workers=workers,
                            out=out, progress=False, figure=False, **kw)
             wall = time.perf_counter() - t0
+            cpu = _cpu() - c0
         codes = ds["class"].values
         share = {c: float(np.mean(codes == CLASS_CODE[c])) for c in ("P", "QP", "chaos")}
         with_lle = float(np.mean(np.isfinite(ds["lle"].values)))
         print(f"  {label:<34} {wall:7.1f} s for {codes.size} cells -> 150 x 150 in "
-              f"{wall * 150 / rows / 60:5.1f} min; P {share['P']:.0%}, QP {share['QP']:.0%}, "
+              f"{wall * 150 / rows / 60:5.1f} min (from its {cpu:.0f} CPU s on {workers} "
+              f"busy cores: {cpu * 150 / rows / workers / 60:5.1f} min); "
+              f"P {share['P']:.0%}, QP {share['QP']:.0%}, "
               f"chaos {share['chaos']:.0%}, λ₁ computed on {with_lle:.0%} of the cells")
     return 0
 
@@ -134,7 +150,9 @@ def main(argv=None) -> int:
               "end to end; "
               f"{r['cells_per_s_no_startup']:.1f} cells/s, "
               f"{r['periods_per_s_no_startup']:,.0f} periods/s without start-up; "
-              f"{r['periods_per_s_per_worker']:,.0f} periods/s per worker"
+              f"{r['periods_per_s_per_worker']:,.0f} periods/s per worker; "
+              f"{r['periods_per_cpu_s']:,.0f} periods per CPU second (all processes, "
+              "start-up included: per core, less sensitive to other load)"
               + (f"; {r['failed_cells']} failed cells" if r["failed_cells"] else ""))
     print("estimated full paper plane (150 x 150 cells, 1000 recorded periods), at the rates "
           "without start-up:")

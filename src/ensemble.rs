@@ -65,7 +65,7 @@ pub enum EnsembleError {
 impl Ensemble {
     /// Members with models `models`, starting at `y0` (one state each), with `numerics`
     /// (fixed substeps; λ₁ off, two-trajectory or variational; any recorder and location
-    /// setting), on the widest vector unit of this CPU.
+    /// setting), on [`Unit::for_ensembles`].
     pub fn new(
         models: &[ReducedGear],
         y0: &[[f64; NY]],
@@ -99,7 +99,7 @@ impl Ensemble {
         Ok(Self {
             members,
             numerics,
-            unit: Unit::best(),
+            unit: Unit::for_ensembles(),
         })
     }
 

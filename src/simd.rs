@@ -51,6 +51,19 @@ impl Unit {
             .unwrap_or(Self::Scalar)
     }
 
+    /// The unit ensembles run on by default: AVX2 where the CPU has it (also beside
+    /// AVX-512: with the per-member work between lockstep substeps still scalar, eight
+    /// AVX-512 lanes took 1.4–1.6× the CPU time of four AVX2 lanes per member on this
+    /// project's Xeon, `bench_native --ensemble 2000 UNIT L`), else the baseline.
+    /// [`crate::ensemble::Ensemble::with_unit`] picks another.
+    pub fn for_ensembles() -> Self {
+        if Self::Avx2.available() {
+            Self::Avx2
+        } else {
+            Self::Scalar
+        }
+    }
+
     /// f64 lanes of one register of the unit (1 for the baseline).
     pub fn lanes(self) -> usize {
         match self {

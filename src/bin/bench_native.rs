@@ -93,8 +93,9 @@ fn block_ensemble(periods: u32, lyapunov: i32, unit: Unit) -> f64 {
 
 fn ensemble_main(periods: u32, which: &str, only: Option<i32>) {
     println!(
-        "one core, 16 cells (En 0.1-0.6 x omega 0.7-0.9), {periods} periods each, steps_per_period = 128, locate_contacts = true; best unit: {:?}",
-        Unit::best()
+        "one core, 16 cells (En 0.1-0.6 x omega 0.7-0.9), {periods} periods each, steps_per_period = 128, locate_contacts = true; widest unit: {:?}, ensembles by default on: {:?}",
+        Unit::best(),
+        Unit::for_ensembles()
     );
     let units: Vec<Unit> = [Unit::Scalar, Unit::Avx2, Unit::Avx512]
         .into_iter()

@@ -1,14 +1,16 @@
-"""Plane cells computed as ensemble members equal the cells computed one by one, bit for bit.
+"""Plane cells and fresh-start sweep values computed as ensemble members equal the same
+cells computed one by one, bit for bit.
 
 :func:`gearsim.compute.cells.compute_block` runs the cells of a block that share the mesh
 period as the members of FMU ensembles (:mod:`gearsim.compute.ensemble`); ``ensemble = 1``
 forces the single-instance path. Checked on a 5 × 3 block of Eₙ × T_L at ω = 0.86 (300 + 200
 periods; the T_L = 0 row holds two chaotic cells, two Period-2 and an unconverged one, the
-T_L = ±2e15 N·m rows diverge at the first step in the same ensemble), for every λ₁ mode: the same classes, periods, samples, λ₁
-(and its window) and details bit for bit, the diverging members failed alone with the FMU's
-reason, and the ensemble path really used (every cell a member). Also: ensembles of a few
-members give the same bits, cells whose mesh periods differ (an ω axis along the block) run
-one by one, and ``--init continuation`` never uses ensembles.
+T_L = ±2e15 N·m rows diverge at the first step in the same ensemble), for every λ₁ mode: the
+same classes, periods, samples, λ₁ (and its window) and details bit for bit, the diverging
+members failed alone with the FMU's reason, and the ensemble path really used (every cell a
+member). Also: ensembles of a few members give the same bits, cells whose mesh periods differ
+(an ω axis along the block) run one by one, ``--init continuation`` never uses ensembles, and
+fresh-start sweeps (Eₙ; T_L with a diverging value) give the same points either way.
 """
 
 from __future__ import annotations
@@ -102,3 +104,44 @@ def test_continuation_runs_cell_by_cell():
                                    transient=40, record=40))
     assert members["members"] == 0
     assert_same(alone, members)
+
+
+@pytest.mark.parametrize("lyapunov,estimate", [(0, "fit"), (2, "fit"), (1, "ends")])
+def test_fresh_sweep_members_give_the_bits_of_single_values(lyapunov, estimate, monkeypatch):
+    from gearsim.compute import sweep
+
+    used = []
+    plan = sweep._ensemble_sweep
+
+    def counted(*args, **kwargs):
+        got = plan(*args, **kwargs)
+        used.append(got is not None)
+        return got
+
+    monkeypatch.setattr(sweep, "_ensemble_sweep", counted)
+    kw = dict(n=40, Ttr=60, u0=None, lyapunov=lyapunov, lle_estimate=estimate,
+              direction="both")
+    # En at ω = 0.86 (periodic and chaotic values); T_L with one diverging value.
+    for param, values, settings in (
+            ("En", [0.15, 0.35, 0.45, 0.55], {"omega": 0.86, "steps_per_period": 64}),
+            ("TL", [-50.0, 0.0, 2e15, 50.0], {"omega": 0.86, "En": 0.55,
+                                              "steps_per_period": 64})):
+        alone = sweep.orbit_diagram(str(fmu_path()), param, values, ensemble=1,
+                                    settings=settings, **kw)
+        members = sweep.orbit_diagram(str(fmu_path()), param, values, ensemble=0,
+                                      settings=settings, **kw)
+        assert len(alone) == len(members) == 8
+        for a, b in zip(alone, members):
+            assert (a.direction, a.index, a.value) == (b.direction, b.index, b.value)
+            assert a.classification.cls == b.classification.cls
+            assert a.classification.period == b.classification.period
+            np.testing.assert_array_equal(a.samples, b.samples, strict=True)
+            for x, y in ((a.lle, b.lle), (a.lle_time, b.lle_time), (a.lle_ends, b.lle_ends)):
+                assert np.float64(x).tobytes() == np.float64(y).tobytes()
+            assert a.failed == b.failed
+            assert a.message.split("failed: ")[-1] == b.message.split("failed: ")[-1]
+        if param == "TL":
+            # (values sorted up, then down)
+            assert [p.failed for p in members] == [False] * 3 + [True] * 2 + [False] * 3
+            assert all("diverged" in p.message for p in members if p.failed)
+    assert used == [False, True, False, True]  # ensemble=1 never plans members

@@ -61,7 +61,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="cells per FMU instance, integrated in lockstep in the CPU's vector "
                         "lanes (same results as one by one): at most N members (1: cell by "
                         "cell, the single-instance path); default 0: chosen for this CPU "
-                        "(8 per lane: 64 with AVX-512, 32 with AVX2). Cells that cannot be "
+                        "(8 per lane: 32 with AVX2). Cells that cannot be "
                         "members (--init continuation, adaptive, energy_balance, axes that "
                         "change the mesh period within a block, ...) run one by one")
     p.add_argument("--eps1", type=float, default=1e-2,

@@ -42,6 +42,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--lle-estimate", choices=("fit", "ends"), default="fit",
                    help="λ₁ over the recorded window: least-squares slope of the FMU's "
                         "Lyapunov sum (read every 8 periods) or Δsum/Δtime of its end points")
+    p.add_argument("--ensemble", type=int, default=0, metavar="N",
+                   help="with --fresh: the values as members of FMU ensembles of at most N "
+                        "(same results; 1: one by one; 0: chosen for this CPU); not when "
+                        "--param changes the mesh period (omega) or without --fresh")
     p.add_argument("--title", default=None, help="figure title")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (new, empty, or a previous sweep's, whose results are "
@@ -61,6 +65,6 @@ def run(args: argparse.Namespace) -> int:
         record=args.record, settings=args.settings, observe=args.observe,
         lyapunov_method=args.lyapunov, eps1=args.eps1, eps2=args.eps2, kmax=args.kmax,
         lle_estimate=args.lle_estimate, title=args.title,
-        allow_large=getattr(args, "allow_large", False),
+        allow_large=getattr(args, "allow_large", False), ensemble=args.ensemble,
     )
     return 0

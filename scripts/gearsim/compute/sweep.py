@@ -21,6 +21,7 @@ from fmpy.fmi1 import FMICallException
 
 from ..fmu import GearFMU
 from .classify import Classification, classify
+from .ensemble import MAX_MEMBERS, MEMBER_CAPACITY
 
 __all__ = ["SweepPoint", "orbit_diagram", "lyapunov"]
 
@@ -66,20 +67,34 @@ def _open(fmu, lyapunov_method: int | None, observe: str, name: str) -> tuple[Ge
 LLE_STRIDE = 8
 
 
-def _window(g: GearFMU, n: int, estimate: str = "fit") -> tuple[np.ndarray, float, float, float]:
+def _poincare(g: GearFMU, n: int, chunk: int | None) -> np.ndarray:
+    """``g.poincare(n)``, in doSteps of at most ``chunk`` periods if given."""
+    if chunk is None or n <= chunk:
+        return g.poincare(n)
+    parts = []
+    while n > 0:
+        c = min(n, chunk)
+        parts.append(g.poincare(c))
+        n -= c
+    return np.concatenate(parts)
+
+
+def _window(g: GearFMU, n: int, estimate: str = "fit",
+            chunk: int | None = None) -> tuple[np.ndarray, float, float, float]:
     """Record ``n`` periods: (samples, λ₁, window length in τ, λ₁ from the end points).
 
     λ₁ from the end points is Δ``lyapunov_sum``/Δ``lyapunov_time`` over the window. With
     ``estimate = "fit"`` (default) the sum is also read every :data:`LLE_STRIDE` periods and λ₁
     is the least-squares slope of the sum against the time: the same limit, but the bounded
     oscillation of ln‖δX‖ (complex Floquet multipliers, a torus) that makes the end-point
-    estimate scatter by O(1/T) averages out over its cycles."""
+    estimate scatter by O(1/T) averages out over its cycles. ``chunk``: at most that many
+    periods per doStep (fresh-start sweeps: those of an ensemble member)."""
     s0, t0 = g.lyapunov_marks()
     if g.lyapunov == 0 or not math.isfinite(s0):
-        samples = g.poincare(n)
+        samples = _poincare(g, n, chunk)
         return samples, float("nan"), float("nan"), float("nan")
     if estimate == "ends":
-        samples = g.poincare(n)
+        samples = _poincare(g, n, chunk)
         s1, t1 = g.lyapunov_marks()
         lle = (s1 - s0) / (t1 - t0) if t1 > t0 else float("nan")
         return samples, lle, t1 - t0, lle
@@ -122,6 +137,7 @@ def orbit_diagram(
     kmax: int = 64,
     lle_estimate: str = "fit",
     on_point: Callable[[SweepPoint], None] | None = None,
+    ensemble: int = 0,
 ) -> list[SweepPoint]:
     r"""``orbit_diagram(fmu, param, values; n, Ttr, u0, ...) -> list[SweepPoint]``
 
@@ -140,7 +156,11 @@ def orbit_diagram(
     ``start_state = None`` (a :meth:`GearFMU.save_state` to start a
     continuation from); ``lle_estimate = "fit"`` (λ₁ as the least-squares slope of the FMU's
     Lyapunov sum read every 8 periods, or ``"ends"``: Δsum/Δtime over the window);
-    ``on_point`` (called with each :class:`SweepPoint` as it is done).
+    ``on_point`` (called with each :class:`SweepPoint` as it is done); ``ensemble = 0``
+    (fresh starts from the initial state or start values: the values run as the members of
+    FMU ensembles of at most this many, 0 chosen for this CPU, 1 one by one; the same results
+    bit for bit, :mod:`gearsim.compute.ensemble`; not when ``param`` changes the mesh period,
+    e.g. ω, nor for continuation, where each value starts from the previous one's state).
 
     Initial states (``u0``): ``"continue"`` — continuation: the state is carried from one value
     to the next (the tunable parameter is just set between doSteps, as a slowly swept parameter;
@@ -165,6 +185,7 @@ def orbit_diagram(
     if direction not in ("up", "down", "both"):
         raise ValueError(f"direction must be up, down or both, not {direction!r}")
     g, owned = _open(fmu, lyapunov, observe, "sweep")
+    members = None
     try:
         if param not in g.variables:
             raise KeyError(f"{g.path.name} has no variable {param!r}")
@@ -185,7 +206,17 @@ def orbit_diagram(
         if start_state is not None and continuation:
             g.restore_state(start_state)
             running = True
+        chunk = None if continuation else MEMBER_CAPACITY
+        members = None if continuation or isinstance(u0, (bytes, bytearray)) else \
+            _ensemble_sweep(g, param, grid, {**base, **(u0 if isinstance(u0, Mapping) else {})},
+                            ensemble, n, Ttr, lle_estimate, eps1, eps2, kmax)
         for leg, vals in legs:
+            if members is not None:
+                for i, pt in enumerate(members(leg, vals)):
+                    points.append(pt)
+                    if on_point is not None:
+                        on_point(pt)
+                continue
             for i, v in enumerate(vals):
                 t_start = time.perf_counter()
                 fresh = not (continuation and running)
@@ -201,7 +232,7 @@ def orbit_diagram(
                     else:
                         g.set(param, v)
                     g.advance(Ttr)
-                    samples, lle, lle_t, lle_ends = _window(g, n, lle_estimate)
+                    samples, lle, lle_t, lle_ends = _window(g, n, lle_estimate, chunk)
                     c = classify(samples, None if g.lyapunov == 0 else lle,
                                  eps1=eps1, eps2=eps2, kmax=kmax, lle_time=lle_t)
                     msg = ""
@@ -222,8 +253,100 @@ def orbit_diagram(
                     on_point(pt)
         return points
     finally:
+        if members is not None:
+            members.close()
         if owned:
             g.close()
+
+
+def _ensemble_sweep(g: GearFMU, param: str, grid: np.ndarray, start: Mapping[str, Any],
+                    size: int, n: int, Ttr: int, estimate: str, eps1: float, eps2: float,
+                    kmax: int) -> Callable[[str, np.ndarray], list[SweepPoint]] | None:
+    """For a fresh-start sweep whose values can be ensemble members: a function giving the
+    points of one leg (the schedule of the single-value path: ``Ttr`` periods, then the
+    window of :func:`_window` with doSteps of at most MEMBER_CAPACITY periods); else None."""
+    from .ensemble import Ensemble, default_size, in_range, period_axes, reason_not
+
+    size = min(MAX_MEMBERS, size if size > 0 else default_size())
+    if size < 2 or len(grid) < 2:
+        return None
+    # (λ₁ is never switched here: on from the start for every member, as for one value.)
+    if reason_not(g, (param,), start, g.lyapunov, True) is not None:
+        return None
+    if not all(in_range(g, param, float(v)) for v in grid):
+        return None
+    efmu = GearFMU(g.path, instance_name=f"{g.instance_name}-ensemble", lyapunov=g.lyapunov,
+                   observe=g.observe)
+    try:
+        if param in period_axes(efmu, start, {param: (float(grid[0]), float(grid[-1]))}):
+            efmu.close()
+            return None
+    except FMICallException:
+        efmu.close()
+        return None
+    opts = dict(eps1=eps1, eps2=eps2, kmax=kmax)
+    method = g.lyapunov
+
+    def leg(direction: str, vals: np.ndarray) -> list[SweepPoint]:
+        points = []
+        parts_n = -(-len(vals) // size)
+        step = -(-len(vals) // parts_n)
+        for i0 in range(0, len(vals), step):
+            part = [float(v) for v in vals[i0:i0 + step]]
+            t_start = time.perf_counter()
+            ens = Ensemble(efmu, start, (param,), [[v] for v in part])
+            ens.advance(Ttr)
+            k = len(part)
+            nan = float("nan")
+            lle, lle_t, ends = [nan] * k, [nan] * k, [nan] * k
+            if method == 0:
+                samples = ens.record(n)
+            elif estimate == "ends":
+                m0 = ens.marks()
+                samples = ens.record(n)
+                m1 = ens.marks()
+                for j in range(k):
+                    dt = m1[j][1] - m0[j][1]
+                    lle[j] = ends[j] = (m1[j][0] - m0[j][0]) / dt if dt > 0 else nan
+                    lle_t[j] = dt
+            else:
+                marks = [ens.marks()]
+                chunks, left = [], n
+                while left > 0:
+                    c = min(LLE_STRIDE, left)
+                    chunks.append(ens.record(c))
+                    marks.append(ens.marks())
+                    left -= c
+                samples = np.concatenate(chunks, axis=1) if chunks else \
+                    np.empty((k, 0, len(g.columns)))
+                for j in range(k):
+                    t = np.array([m[j][1] for m in marks])
+                    sj = np.array([m[j][0] for m in marks])
+                    dt = t[-1] - t[0]
+                    ends[j] = (sj[-1] - sj[0]) / dt if dt > 0 else nan
+                    if len(t) >= 3 and dt > 0:
+                        tc = t - t.mean()
+                        lle[j] = float(np.dot(tc, sj - sj.mean()) / np.dot(tc, tc))
+                    else:
+                        lle[j] = ends[j]
+                    lle_t[j] = dt
+            share = (time.perf_counter() - t_start) / k
+            for j, v in enumerate(part):
+                if ens.failed[j] is not None:
+                    msg = ens.failed[j]
+                    pt = SweepPoint(direction, i0 + j, v, np.empty((0, len(g.columns))), nan,
+                                    nan, Classification("failed", None, msg), msg, share, True,
+                                    nan)
+                else:
+                    c = classify(samples[j], None if method == 0 else lle[j],
+                                 lle_time=lle_t[j], **opts)
+                    pt = SweepPoint(direction, i0 + j, v, samples[j], lle[j], lle_t[j], c, "",
+                                    share, True, ends[j])
+                points.append(pt)
+        return points
+
+    leg.close = efmu.close  # type: ignore[attr-defined]
+    return leg
 
 
 def lyapunov(

@@ -37,7 +37,8 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
                  eps2: float = 1e-4, kmax: int = 64, lle_estimate: str = "fit",
                  title: str | None = None,
                  extra_meta: Mapping[str, Any] | None = None, quiet: bool = False,
-                 fmu: GearFMU | None = None, allow_large: bool = False) -> list[SweepPoint]:
+                 fmu: GearFMU | None = None, allow_large: bool = False,
+                 ensemble: int = 0) -> list[SweepPoint]:
     """Run one sweep and write the whole folder (CSV files as it goes, then the figure and
     meta.json). The engine of the ``sweep`` subcommand and of the ``paper`` presets.
 
@@ -128,7 +129,8 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
                                    u0="continue" if continuation else None, settings=settings,
                                    direction=direction, lyapunov=lyapunov_method,
                                    observe=observe, eps1=eps1, eps2=eps2, kmax=kmax,
-                                   lle_estimate=lle_estimate, on_point=on_point)
+                                   lle_estimate=lle_estimate, on_point=on_point,
+                                   ensemble=ensemble)
             completed = True
         finally:
             writer.close()
