@@ -206,10 +206,15 @@ def orbit_diagram(
         if start_state is not None and continuation:
             g.restore_state(start_state)
             running = True
-        chunk = None if continuation else MEMBER_CAPACITY
-        members = None if continuation or isinstance(u0, (bytes, bytearray)) else \
-            _ensemble_sweep(g, param, grid, {**base, **(u0 if isinstance(u0, Mapping) else {})},
-                            ensemble, n, Ttr, lle_estimate, eps1, eps2, kmax)
+        # Fresh starts that ensembles can serve take their windows in doSteps of at most
+        # MEMBER_CAPACITY periods, with or without ensembles, so that both give the same
+        # bits; the others keep doSteps of up to the recorder's capacity.
+        start = {**base, **(u0 if isinstance(u0, Mapping) else {})}
+        eligible = not continuation and not isinstance(u0, (bytes, bytearray)) and \
+            _members_eligible(g, param, grid, start)
+        chunk = MEMBER_CAPACITY if eligible else None
+        members = _ensemble_sweep(g, param, grid, start, ensemble, n, Ttr, lle_estimate,
+                                  eps1, eps2, kmax) if eligible else None
         for leg, vals in legs:
             if members is not None:
                 for i, pt in enumerate(members(leg, vals)):
@@ -259,31 +264,41 @@ def orbit_diagram(
             g.close()
 
 
+def _members_eligible(g: GearFMU, param: str, grid: np.ndarray,
+                      start: Mapping[str, Any]) -> bool:
+    """Whether the values of a fresh-start sweep can be ensemble members: an FMU with
+    ensembles, options an ensemble has, values in range, and a ``param`` that leaves the
+    mesh period as it is (probed on ``g``, which is reset)."""
+    from .ensemble import in_range, period_axes, reason_not
+
+    if len(grid) < 2:
+        return False
+    # (λ₁ is never switched here: on from the start for every member, as for one value.)
+    if reason_not(g, (param,), start, g.lyapunov, True) is not None:
+        return False
+    if not all(in_range(g, param, float(v)) for v in grid):
+        return False
+    try:
+        return param not in period_axes(g, start, {param: (float(grid[0]),
+                                                           float(grid[-1]))})
+    except FMICallException:
+        return False
+
+
 def _ensemble_sweep(g: GearFMU, param: str, grid: np.ndarray, start: Mapping[str, Any],
                     size: int, n: int, Ttr: int, estimate: str, eps1: float, eps2: float,
                     kmax: int) -> Callable[[str, np.ndarray], list[SweepPoint]] | None:
-    """For a fresh-start sweep whose values can be ensemble members: a function giving the
-    points of one leg (the schedule of the single-value path: ``Ttr`` periods, then the
-    window of :func:`_window` with doSteps of at most MEMBER_CAPACITY periods); else None."""
-    from .ensemble import Ensemble, default_size, in_range, period_axes, reason_not
+    """For a fresh-start sweep whose values can be ensemble members
+    (:func:`_members_eligible`): a function giving the points of one leg (the schedule of the
+    single-value path: ``Ttr`` periods, then the window of :func:`_window` with doSteps of at
+    most MEMBER_CAPACITY periods); None for ensembles of one member (``size`` 1)."""
+    from .ensemble import Ensemble, default_size
 
     size = min(MAX_MEMBERS, size if size > 0 else default_size())
-    if size < 2 or len(grid) < 2:
-        return None
-    # (λ₁ is never switched here: on from the start for every member, as for one value.)
-    if reason_not(g, (param,), start, g.lyapunov, True) is not None:
-        return None
-    if not all(in_range(g, param, float(v)) for v in grid):
+    if size < 2:
         return None
     efmu = GearFMU(g.path, instance_name=f"{g.instance_name}-ensemble", lyapunov=g.lyapunov,
                    observe=g.observe)
-    try:
-        if param in period_axes(efmu, start, {param: (float(grid[0]), float(grid[-1]))}):
-            efmu.close()
-            return None
-    except FMICallException:
-        efmu.close()
-        return None
     opts = dict(eps1=eps1, eps2=eps2, kmax=kmax)
     method = g.lyapunov
 
