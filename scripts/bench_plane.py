@@ -34,7 +34,7 @@ PAPER_CELLS = 150 * 150
 
 
 def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, lyapunov: int,
-          workers: int, ensemble: int = 0) -> dict:
+          workers: int, ensemble: int = 0, extra: dict | None = None) -> dict:
     import numpy as np
 
     from gearsim.studies.plane import run_plane
@@ -43,7 +43,8 @@ def bench(fmu: str, n: tuple[int, int], transient: int, record: int, spp: int, l
         c0 = _cpu()
         t0 = time.perf_counter()
         ds = run_plane(fmu, f"En:0.3:1.6:{n[0]}", f"b:0:0.12:{n[1]}", transient=transient,
-                       record=record, settings={"steps_per_period": spp}, lyapunov=lyapunov,
+                       record=record, settings={"steps_per_period": spp, **(extra or {})},
+                       lyapunov=lyapunov,
                        workers=workers, out=out, progress=False, figure=False,
                        ensemble=ensemble)
         wall = time.perf_counter() - t0
@@ -126,6 +127,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ensemble", type=int, nargs="+", default=(0, 1),
                     help="ensemble sizes to time (0: the harness's choice for this CPU, 1: cell "
                          "by cell; default %(default)s)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="another FMU setting of every cell (e.g. locate_contacts=false)")
     ap.add_argument("--json", type=pathlib.Path, default=None, help="also write the figures here")
     ap.add_argument("--paper-strip", type=int, default=None, metavar="ROWS",
                     help="instead: the paper-resolution estimate on ROWS rows of Fig. 5's plane "
@@ -135,13 +138,17 @@ def main(argv=None) -> int:
         return paper_strip(args.fmu, args.workers, args.paper_strip, tuple(args.ensemble))
 
     nx, ny = args.n
+    from gearsim.settings import parse_settings
+
+    extra = parse_settings(args.set)
     print(f"plane {nx} x {ny} cells (En x b), {args.transient} transient + {args.record} "
           f"recorded mesh periods per cell, steps_per_period {args.steps_per_period}, "
-          f"fixed init, {args.workers} workers (LocalCluster, 1 thread each)")
+          f"fixed init, {args.workers} workers (LocalCluster, 1 thread each)"
+          + (f", {extra}" if extra else ""))
     rows = []
     for lyap, ens in [(lyap, ens) for lyap in args.lyapunov for ens in args.ensemble]:
         r = bench(args.fmu, (nx, ny), args.transient, args.record, args.steps_per_period, lyap,
-                  args.workers, ens)
+                  args.workers, ens, extra)
         rows.append(r)
         how = "cell by cell" if ens == 1 else f"ensembles ({ens or 'auto'})"
         print(f"  lyapunov {lyap}, {how}: {r['cells']} cells in {r['wall_s']:.1f} s "

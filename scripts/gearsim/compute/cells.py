@@ -4,7 +4,7 @@ them: the only harness code the workers run, so it imports the compute modules a
 Per cell
     Ttr = ``transient`` mesh periods are integrated and dropped, then ``record`` Poincaré
     samples (one per mesh period, φ ≡ ψ₁ mod 2π; for CombiningGear the columns Δ13, Δ13′, Δ23,
-    Δ23′) are taken with the FMU's recorder (one ``doStep`` of ≤ 128 periods and one
+    Δ23′) are taken with the FMU's recorder (one ``doStep`` of ≤ 16 periods and one
     ``getReal`` per chunk). λ₁ = Δ``lyapunov_sum``/Δ``lyapunov_time`` over the recorded window
     (per unit τ = ωₙt, FMU-internal: 1 = two trajectories, 2 = variational; 0 = none, NaN); the
     FMU's tunable ``lyapunov`` is switched on only where the exponent is used (the transient
