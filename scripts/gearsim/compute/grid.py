@@ -202,9 +202,13 @@ class PlaneSpec:
         values = {self.x.name: self.x.centre(ix), self.y.name: self.y.centre(iy)}
         values.update({name: values[axis] for name, axis in self.ties})
         return values
+    #: Largest ensemble of cells per FMU instance (0: chosen for this CPU, 1: cell by cell);
+    #: not part of the result (members give the bits of single cells), so not of the key.
+    ensemble: int = 0
 
     def key(self) -> dict[str, Any]:
-        """The settings that must match for a resumed plane (the FMU by content, not path)."""
+        """The settings that must match for a resumed plane (the FMU by content, not path,
+        and not how many cells share an instance)."""
         d = dataclasses.asdict(self)
         d.pop("fmu")
         # A plane (no ties, kind "plane") keeps the settings hash it always had.
@@ -214,6 +218,7 @@ class PlaneSpec:
             d.pop("ties")
         if self.kind == "plane":
             d.pop("kind")
+        d.pop("ensemble")
         d["x"] = self.x.text()
         d["y"] = self.y.text()
         d["settings"] = {k: v for k, v in self.settings}
