@@ -9,6 +9,7 @@
 
 use crate::slave::{Reader, SlaveError, Writer};
 use crate::solver::{Integrator, OdeSystem, SolverError, SolverSettings};
+use crate::variational::{Sensitivity, Variational};
 use std::f64::consts::TAU;
 
 /// How the largest Lyapunov exponent is computed.
@@ -79,6 +80,51 @@ pub trait Dynamics<const N: usize, const NA: usize>: OdeSystem<N> {
 
     /// The values recorded at a Poincaré sample.
     fn sample(&self, y: &[f64]) -> [f64; SAMPLE_WIDTH];
+
+    /// Integrates the reference `y` with the variational block `block` (laid out as
+    /// [`crate::variational::block_len`] says, for the `NA − N` oscillatory states) over
+    /// `span`: the fundamental matrix by the piecewise Jacobian of each contact mode and,
+    /// with `sensitivity`, the derivative with respect to its parameter. Calls
+    /// `observe(block, h)` after every accepted piece of length `h`, the reference's
+    /// angles already normalised.
+    #[allow(clippy::too_many_arguments)]
+    fn advance_variational(
+        &self,
+        integrator: &mut Integrator,
+        y: &mut [f64; N],
+        block: &mut [f64],
+        sensitivity: Option<&Sensitivity<Self>>,
+        span: f64,
+        settings: &SolverSettings,
+        observe: &mut dyn FnMut(&mut [f64], f64),
+    ) -> Result<(), SolverError>
+    where
+        Self: Sized;
+}
+
+/// [`Dynamics::advance_variational`] for a variational system `sys` of `NV` states (the
+/// reference's `N`, then the block): copies in, integrates, copies out.
+#[allow(clippy::too_many_arguments)]
+pub fn advance_block<const N: usize, const NV: usize, S: OdeSystem<NV>>(
+    sys: &S,
+    integrator: &mut Integrator,
+    y: &mut [f64; N],
+    block: &mut [f64],
+    span: f64,
+    settings: &SolverSettings,
+    normalize: impl Fn(&mut [f64]),
+    observe: &mut dyn FnMut(&mut [f64], f64),
+) -> Result<(), SolverError> {
+    let mut z = [0.0; NV];
+    z[..N].copy_from_slice(y);
+    z[N..].copy_from_slice(block);
+    let result = integrator.advance(sys, &mut z, span, settings, |z, h| {
+        normalize(z);
+        observe(&mut z[N..], h);
+    });
+    y.copy_from_slice(&z[..N]);
+    block.copy_from_slice(&z[N..]);
+    result
 }
 
 /// The augmented system of a model that carries no integrals: the model on the reference
@@ -127,6 +173,9 @@ pub struct Engine<const N: usize, const NA: usize> {
     pub samples: Vec<[f64; SAMPLE_WIDTH]>,
     /// How many samples the last call took in all (may exceed the capacity).
     pub samples_taken: u64,
+    /// The variational companion (monodromy matrix of the last step, parameter derivative,
+    /// Lyapunov spectrum), once `monodromy` or `lyapunov = 3` asked for it.
+    pub variational: Option<Box<Variational>>,
 }
 
 /// Two points of the sampling clock closer than this fraction of a period are one.
@@ -150,6 +199,7 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
             sample_phase: 0.0,
             samples: Vec::new(),
             samples_taken: 0,
+            variational: None,
         };
         engine.seed_perturbation(method, d0);
         engine
@@ -190,6 +240,10 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         if running && value != numerics.lyapunov && method.is_some() {
             self.seed_perturbation(method, numerics.d0);
         }
+        if running && value != numerics.lyapunov && value == SPECTRUM {
+            self.seed_perturbation(None, numerics.d0);
+            self.variational = None;
+        }
         numerics.lyapunov = value;
     }
 
@@ -220,12 +274,47 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         settings: &SolverSettings,
         numerics: &Numerics,
     ) -> Result<(), SolverError> {
+        self.advance_with(model, span, settings, numerics, None)
+    }
+
+    /// [`Engine::advance`], with the models at a parameter moved up and down for the
+    /// parameter derivative of the variational companion (with `monodromy` on).
+    pub fn advance_with<M: Dynamics<N, NA>>(
+        &mut self,
+        model: &M,
+        span: f64,
+        settings: &SolverSettings,
+        numerics: &Numerics,
+        sensitivity: Option<&Sensitivity<M>>,
+    ) -> Result<(), SolverError> {
         self.samples.clear();
         self.samples_taken = 0;
-        let companion = numerics.companion();
-        let d0 = numerics.d0;
+        if numerics.variational() {
+            let v = self
+                .variational
+                .get_or_insert_with(|| Box::new(Variational::new(Self::P)));
+            if numerics.monodromy {
+                v.restart();
+            }
+        }
+        let result = self.cut_at_samples(model, span, settings, numerics, sensitivity);
+        if numerics.spectrum() {
+            self.close_spectrum();
+        }
+        result
+    }
+
+    /// Integrates over `span`, cut at the Poincaré samples when recording.
+    fn cut_at_samples<M: Dynamics<N, NA>>(
+        &mut self,
+        model: &M,
+        span: f64,
+        settings: &SolverSettings,
+        numerics: &Numerics,
+        sensitivity: Option<&Sensitivity<M>>,
+    ) -> Result<(), SolverError> {
         if !numerics.record {
-            return self.integrate(model, span, settings, companion, d0);
+            return self.integrate(model, span, settings, numerics, sensitivity);
         }
         let rate = model.sample_rate();
         let mut remaining = span;
@@ -238,12 +327,12 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
                 } else {
                     to_sample
                 };
-                self.integrate(model, piece, settings, companion, d0)?;
+                self.integrate(model, piece, settings, numerics, sensitivity)?;
                 remaining -= piece;
                 self.sample_phase = 0.0;
                 self.take_sample(model);
             } else {
-                self.integrate(model, remaining, settings, companion, d0)?;
+                self.integrate(model, remaining, settings, numerics, sensitivity)?;
                 self.sample_phase += remaining * rate;
                 remaining = 0.0;
             }
@@ -264,13 +353,17 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         model: &M,
         span: f64,
         settings: &SolverSettings,
-        companion: Option<Companion>,
-        d0: f64,
+        numerics: &Numerics,
+        sensitivity: Option<&Sensitivity<M>>,
     ) -> Result<(), SolverError> {
         if span <= 0.0 {
             return Ok(());
         }
-        let method = match companion {
+        if numerics.variational() {
+            return self.integrate_variational(model, span, settings, numerics, sensitivity);
+        }
+        let d0 = numerics.d0;
+        let method = match numerics.companion() {
             None => {
                 let mut y = self.state();
                 self.integrator
@@ -295,6 +388,70 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
             }
             LyapunovMethod::Variational => {
                 self.perturbed(model, &model.tangent(), span, settings, method, d0)
+            }
+        }
+    }
+
+    /// Integrates the reference with the variational companion; for the spectrum the
+    /// columns are re-orthonormalised whenever a mesh period 2π/ω has passed since the last
+    /// time (and at the end of each step, [`Engine::close_spectrum`]): over one period the
+    /// columns' growth rates differ by far too little to lose orthogonality, and the QR
+    /// costs about as much as a substep, so doing it per substep would double the work.
+    fn integrate_variational<M: Dynamics<N, NA>>(
+        &mut self,
+        model: &M,
+        span: f64,
+        settings: &SolverSettings,
+        numerics: &Numerics,
+        sensitivity: Option<&Sensitivity<M>>,
+    ) -> Result<(), SolverError> {
+        let spectrum = numerics.spectrum();
+        let period = TAU / model.sample_rate();
+        let mut y = self.state();
+        let v = self
+            .variational
+            .get_or_insert_with(|| Box::new(Variational::new(Self::P)));
+        let Variational {
+            dim,
+            block,
+            sums,
+            since_qr,
+        } = &mut **v;
+        let dim = *dim;
+        let mut time = self.lyapunov_time;
+        let result = model.advance_variational(
+            &mut self.integrator,
+            &mut y,
+            block,
+            sensitivity,
+            span,
+            settings,
+            &mut |block, h| {
+                if spectrum {
+                    time += h;
+                    *since_qr += h;
+                    if *since_qr >= period {
+                        crate::variational::orthonormalize(block, dim, sums);
+                        *since_qr = 0.0;
+                    }
+                }
+            },
+        );
+        self.z[..N].copy_from_slice(&y);
+        self.lyapunov_time = time;
+        if spectrum {
+            self.lyapunov_sum = sums[0];
+        }
+        result
+    }
+
+    /// Re-orthonormalises the spectrum's columns at the end of a step, so the running sums
+    /// cover the whole time they are read with.
+    fn close_spectrum(&mut self) {
+        if let Some(v) = self.variational.as_mut() {
+            if v.since_qr > 0.0 {
+                v.orthonormalize();
+                self.lyapunov_sum = v.sums[0];
             }
         }
     }
@@ -337,7 +494,10 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
                 ),
             });
         }
-        if !(self.lyapunov_sum.is_finite() && self.z[N..].iter().all(|v| v.is_finite())) {
+        if !(self.lyapunov_sum.is_finite()
+            && self.z[N..].iter().all(|v| v.is_finite())
+            && self.variational.as_ref().is_none_or(|v| v.is_finite()))
+        {
             return Err(SlaveError::Diverged {
                 detail: "Lyapunov perturbation is not finite".into(),
             });
@@ -382,6 +542,7 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
             sample_phase: 0.0,
             samples: Vec::new(),
             samples_taken: 0,
+            variational: None,
         };
         e.integrator.h_next = r.f64()?;
         e.sample_phase = r.f64()?;
@@ -416,6 +577,17 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
             ));
         }
         Ok(e)
+    }
+
+    /// Appends the variational companion (the slaves write it after everything else).
+    pub fn encode_variational(&self, w: &mut Writer<'_>) {
+        Variational::encode(self.variational.as_deref(), w);
+    }
+
+    /// Reads what [`Engine::encode_variational`] wrote.
+    pub fn decode_variational(&mut self, r: &mut Reader<'_>) -> Result<(), SlaveError> {
+        self.variational = Variational::decode(r, Self::P)?.map(Box::new);
+        Ok(())
     }
 
     /// Fails unless the reference state is one a step leaves: its angles normalised by
@@ -503,7 +675,14 @@ pub struct Numerics {
     pub record: bool,
     /// Carry the model's running integrals (not together with a Lyapunov method).
     pub integrals: bool,
+    /// Integrate the fundamental matrix of each step (the monodromy matrix).
+    pub monodromy: bool,
+    /// Value reference of the parameter of the parameter derivative (0: none).
+    pub monodromy_parameter: i32,
 }
+
+/// The `lyapunov` code of the spectrum.
+pub const SPECTRUM: i32 = 3;
 
 impl Default for Numerics {
     fn default() -> Self {
@@ -516,14 +695,26 @@ impl Default for Numerics {
             d0: 1e-4,
             record: false,
             integrals: false,
+            monodromy: false,
+            monodromy_parameter: 0,
         }
     }
 }
 
 impl Numerics {
-    /// The Lyapunov method, if on.
+    /// The Lyapunov method of λ₁, if on.
     pub fn method(&self) -> Option<LyapunovMethod> {
         LyapunovMethod::from_code(self.lyapunov)
+    }
+
+    /// Whether the Lyapunov spectrum is on (`lyapunov = 3`).
+    pub fn spectrum(&self) -> bool {
+        self.lyapunov == SPECTRUM
+    }
+
+    /// Whether the engine carries the variational companion (monodromy or spectrum).
+    pub fn variational(&self) -> bool {
+        self.monodromy || self.spectrum()
     }
 
     /// The companion the engine carries: the Lyapunov perturbation if a method is on, else
@@ -540,7 +731,18 @@ impl Numerics {
     /// Refuses a Lyapunov method together with the integrals: `integrals_name` is the FMI
     /// name of the switch that asks for them.
     pub fn check_companion(&self, integrals_name: &str) -> Result<(), String> {
-        if self.integrals && self.method().is_some() {
+        if self.monodromy && self.lyapunov != 0 {
+            return Err(format!(
+                "monodromy = true and lyapunov = {} cannot be combined (the monodromy matrix restarts at the identity every step, the Lyapunov estimates go on): set one of them off",
+                self.lyapunov
+            ));
+        }
+        if self.monodromy && self.integrals {
+            return Err(format!(
+                "monodromy = true and {integrals_name} = true cannot be combined: set one of them off"
+            ));
+        }
+        if self.integrals && (self.method().is_some() || self.spectrum()) {
             return Err(format!(
                 "{integrals_name} = true and lyapunov = {} cannot be combined (both use the state's companion slots): set one of them off",
                 self.lyapunov
@@ -596,6 +798,8 @@ impl Numerics {
         w.f64(self.d0);
         w.bool(self.record);
         w.bool(self.integrals);
+        w.bool(self.monodromy);
+        w.i32(self.monodromy_parameter);
     }
 
     /// Reads what [`Numerics::encode`] wrote.
@@ -609,6 +813,8 @@ impl Numerics {
             d0: r.f64()?,
             record: r.bool()?,
             integrals: r.bool()?,
+            monodromy: r.bool()?,
+            monodromy_parameter: r.i32()?,
         })
     }
 }
@@ -618,6 +824,7 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     /// `mesh_rate`; on any failure (solver error, non-finite state, a state beyond `limit`,
     /// or a final reference state that `accept` refuses, e.g. because an output computed
     /// from it overflows) the engine is left exactly as before.
+    #[allow(clippy::too_many_arguments)]
     pub fn step<M: Dynamics<N, NA>>(
         &mut self,
         model: &M,
@@ -625,12 +832,13 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         numerics: &Numerics,
         mesh_rate: f64,
         limit: f64,
+        sensitivity: Option<&Sensitivity<M>>,
         accept: impl FnOnce(&[f64; N]) -> Result<(), String>,
     ) -> Result<(), SlaveError> {
         let saved = self.clone();
         let settings = numerics.settings(mesh_rate);
         let result = self
-            .advance(model, span, &settings, numerics)
+            .advance_with(model, span, &settings, numerics, sensitivity)
             .map_err(SlaveError::from)
             .and_then(|()| self.check_finite(limit))
             .and_then(|()| {

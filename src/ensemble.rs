@@ -662,11 +662,11 @@ mod tests {
             };
             let model = &self.model;
             let span = h * model.derived.omega_n;
-            if let Err(e) = self
-                .engine
-                .step(model, span, numerics, rate, DIVERGENCE_LIMIT, |y| {
-                    snapshot_finite(model, y)
-                })
+            if let Err(e) =
+                self.engine
+                    .step(model, span, numerics, rate, DIVERGENCE_LIMIT, None, |y| {
+                        snapshot_finite(model, y)
+                    })
             {
                 self.failure = Some(e);
             }

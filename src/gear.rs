@@ -4,21 +4,22 @@
 
 mod members;
 
-use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
+use crate::engine::{advance_block, Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
 use crate::ensemble::Ensemble;
 use crate::model::{
-    integral, state, Excitation, GearParameters, IntegralSystem, Loads, PairSystem, ReducedGear,
-    Snapshot, TangentSystem, NA, NX, NY,
+    integral, state, Excitation, GearParameters, GearVariational, IntegralSystem, Loads,
+    PairSystem, ReducedGear, Snapshot, TangentSystem, GEAR_NV, NA, NX, NY,
 };
 use crate::model_table;
 use crate::slave::{Codec, Reader, Slave, SlaveError, Writer};
-use crate::solver::SolverSettings;
+use crate::solver::{Integrator, SolverError, SolverSettings};
 use crate::variables::{
     bool_param, calc_param, int_output, int_param, real_input, real_output, real_param, shown_in,
     ModelInfo, Range, Value, VarType,
     Variability::{Fixed, Tunable},
     Variable,
 };
+use crate::variational::{Sensitivity, SENSITIVITY_STEP};
 use members::MemberVar;
 pub use members::{
     COUNT_BASE, LYAPUNOV_SUM_BASE, LYAPUNOV_TIME_BASE, MAX_MEMBERS, MEMBER_CAPACITY,
@@ -115,6 +116,12 @@ model_table! {
     @ 34 {
         EnergyBalance = bool_param("energy_balance", false, "Integrate the energy dissipated by damping and the work of the mesh excitation with the state (outputs dissipated_energy, excitation_work); not together with lyapunov > 0"),
             field |s| s.numerics.integrals;
+    }
+    @ 36 {
+        Monodromy = crate::variables::tunable(bool_param("monodromy", false, "Integrate the variational equations of the 22 oscillatory states over each doStep: the monodromy matrix of the step into monodromy[i,j] and, with monodromy_parameter, the parameter derivative into parameter_derivative[i]; time excitation only, not with lyapunov > 0, energy_balance or an ensemble; tunable")),
+            field |s| s.numerics.monodromy;
+        MonodromyParameter = crate::variables::tunable(int_param("monodromy_parameter", 0, 0, 99, "0, or the value reference of the tunable Real parameter or Real input p (omega, En, b, xi, mk, xi_b, psi1, psi2, T1, T2, TL) of parameter_derivative[i] = d state[i](end)/d p; tunable")),
+            field |s| s.numerics.monodromy_parameter;
     }
     @ 35 {
         EnsembleSize = int_param("ensemble_size", 1, 1, members::MAX_MEMBERS as i32, "Members integrated in lockstep, each with its own values of the variables member_vr[j] names (member_value[k,j]) and its own ensemble_* outputs; the scalar outputs are member 1's. With 1 and no slot used, a single trajectory"),
@@ -288,11 +295,33 @@ seq!(K in 1..=128 {
     ];
 });
 
-/// Every CombiningGear variable: the table's, then the ensemble's.
-static GEAR_TABLE: [Variable; GearVar::COUNT + RECORDER_LEN + members::ENSEMBLE_LEN] =
+seq!(I in 1..=22 {
+    /// Names of the monodromy matrix's outputs.
+    const MONODROMY_NAMES: [[&str; NX]; NX] = [
+        #(seq!(J in 1..=22 { [#(concat!("monodromy[", I, ",", J, "]"),)*] }),)*
+    ];
+    /// Names of the parameter derivative's outputs.
+    const DERIVATIVE_NAMES: [&str; NX] = [#(concat!("parameter_derivative[", I, "]"),)*];
+    /// Names of the Lyapunov spectrum's running sums.
+    const SPECTRUM_NAMES: [&str; NX] = [#(concat!("lyapunov_spectrum_sum[", I, "]"),)*];
+});
+
+const VARIATIONAL_LEN: usize = crate::variational::table_len(NX);
+
+/// Every CombiningGear variable: the table's, the ensemble's, the variational outputs.
+static GEAR_TABLE: [Variable;
+    GearVar::COUNT + RECORDER_LEN + members::ENSEMBLE_LEN + VARIATIONAL_LEN] =
     crate::variables::sorted_by_vr(crate::variables::concat_tables(
-        &TABLE,
-        &members::ensemble_table(),
+        &crate::variables::concat_tables::<
+            { GearVar::COUNT + RECORDER_LEN },
+            { members::ENSEMBLE_LEN },
+            { GearVar::COUNT + RECORDER_LEN + members::ENSEMBLE_LEN },
+        >(&TABLE, &members::ensemble_table()),
+        &crate::variational::output_table::<NX, VARIATIONAL_LEN>(
+            &MONODROMY_NAMES,
+            &DERIVATIVE_NAMES,
+            &SPECTRUM_NAMES,
+        ),
     ));
 
 /// Every CombiningGear variable, in ModelVariables order (ascending value references).
@@ -374,6 +403,32 @@ impl Dynamics<NY, NA> for ReducedGear {
             y[state::D23],
             y[state::D23_RATE],
         ]
+    }
+
+    fn advance_variational(
+        &self,
+        integrator: &mut Integrator,
+        y: &mut [f64; NY],
+        block: &mut [f64],
+        sensitivity: Option<&Sensitivity<Self>>,
+        span: f64,
+        settings: &SolverSettings,
+        observe: &mut dyn FnMut(&mut [f64], f64),
+    ) -> Result<(), SolverError> {
+        let sys = GearVariational {
+            gear: self,
+            sensitivity,
+        };
+        advance_block::<NY, GEAR_NV, _>(
+            &sys,
+            integrator,
+            y,
+            block,
+            span,
+            settings,
+            ReducedGear::wrap_phase,
+            observe,
+        )
     }
 }
 
@@ -478,6 +533,44 @@ impl GearSlave {
         }
     }
 
+    /// The models at the parameter `monodromy_parameter` names moved by ±ε, ε =
+    /// [`SENSITIVITY_STEP`] · max(|p|, 1), when the parameter derivative is asked for.
+    fn sensitivity(&self) -> Option<Sensitivity<ReducedGear>> {
+        let vr = u32::try_from(self.numerics.monodromy_parameter).ok()?;
+        if !self.numerics.monodromy || vr == 0 {
+            return None;
+        }
+        let p = self.get_real(vr);
+        let eps = SENSITIVITY_STEP * p.abs().max(1.0);
+        let at = |x: f64| {
+            let mut t = self.clone();
+            GearVar::write_real(&mut t, vr, x);
+            ReducedGear::new(t.params, t.loads)
+        };
+        Some(Sensitivity {
+            plus: at(p + eps),
+            minus: at(p - eps),
+            width: (p + eps) - (p - eps),
+        })
+    }
+
+    /// The variational settings are ones this model can integrate (see
+    /// [`crate::variational::check_settings`]); none in an ensemble.
+    fn check_variational(&self, numerics: &Numerics) -> Result<(), String> {
+        if self.ensemble_mode() && numerics.variational() {
+            return Err(format!(
+                "monodromy = {} and lyapunov = {} are not available with ensemble_size = {} (or override slots in use): allowed monodromy = false, lyapunov 0 to 2",
+                numerics.monodromy, numerics.lyapunov, self.ensemble_size
+            ));
+        }
+        numerics.check_companion("energy_balance")?;
+        crate::variational::check_settings(
+            &GEAR_INFO,
+            numerics,
+            self.params.excitation == Excitation::Angle,
+        )
+    }
+
     /// Running integral `k` of [`integral`] `[J]`: 0 unless the engine carries them.
     fn integral(&self, k: usize) -> f64 {
         match self.numerics.companion() {
@@ -509,10 +602,11 @@ impl Slave for GearSlave {
     }
 
     fn get_real(&self, vr: u32) -> f64 {
-        match MemberVar::from_vr(vr) {
-            Some(v) => self.member_real(v),
-            None => GearVar::read_real(self, vr),
+        if let Some(v) = MemberVar::from_vr(vr) {
+            return self.member_real(v);
         }
+        crate::variational::output(self.engine.variational.as_deref(), NX, vr)
+            .unwrap_or_else(|| GearVar::read_real(self, vr))
     }
 
     fn get_integer(&self, vr: u32) -> i32 {
@@ -553,17 +647,25 @@ impl Slave for GearSlave {
     }
 
     fn check_set(&self, vr: u32, value: f64) -> Result<(), String> {
-        if self.initialized && vr == GearVar::Lyapunov as u32 && value != 0.0 {
+        if vr == GearVar::MonodromyParameter as u32 {
+            crate::variational::check_parameter(&GEAR_INFO, value as i32)?;
+        }
+        if self.initialized {
             let mut n = self.numerics;
-            n.lyapunov = value as i32;
-            return n.check_companion("energy_balance");
+            if vr == GearVar::Lyapunov as u32 {
+                n.lyapunov = value as i32;
+            } else if vr == GearVar::Monodromy as u32 {
+                n.monodromy = value != 0.0;
+            }
+            if n != self.numerics {
+                self.check_variational(&n)?;
+            }
         }
         self.check_member_set(vr, value)
     }
 
     fn initialize(&mut self) -> Result<(), SlaveError> {
-        self.numerics
-            .check_companion("energy_balance")
+        self.check_variational(&self.numerics)
             .map_err(SlaveError::Inconsistent)?;
         self.check_ensemble().map_err(SlaveError::Inconsistent)?;
         self.rebuild();
@@ -621,11 +723,17 @@ impl Slave for GearSlave {
         }
         let span = h * self.model.derived.omega_n;
         let rate = self.mesh_rate();
+        let sensitivity = self.sensitivity();
         let model = &self.model;
-        self.engine
-            .step(model, span, &self.numerics, rate, DIVERGENCE_LIMIT, |y| {
-                snapshot_finite(model, y)
-            })
+        self.engine.step(
+            model,
+            span,
+            &self.numerics,
+            rate,
+            DIVERGENCE_LIMIT,
+            sensitivity.as_ref(),
+            |y| snapshot_finite(model, y),
+        )
     }
 
     fn encode(&self, out: &mut Vec<u8>) {
@@ -647,6 +755,7 @@ impl Slave for GearSlave {
                 }
             }
         }
+        self.engine.encode_variational(&mut w);
     }
 
     fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError> {
@@ -696,6 +805,7 @@ impl Slave for GearSlave {
         } else {
             None
         };
+        s.engine.decode_variational(&mut r)?;
         r.finish()?;
         if s.initialized && s.ensemble_mode() && s.ensemble.is_none() {
             return Err(SlaveError::Decode(
@@ -936,6 +1046,98 @@ mod tests {
         let mut again = Vec::new();
         b.encode(&mut again);
         assert_eq!(bytes, again);
+    }
+
+    /// trace J of the oscillatory field (the same in every contact mode and mesh phase:
+    /// the damping acts at all times), by applying the tangent field to the unit vectors.
+    fn trace_of_jacobian(model: &ReducedGear, slopes: [f64; 2], phi: f64) -> f64 {
+        (0..NX)
+            .map(|i| {
+                let mut v = [0.0; NX];
+                v[i] = 1.0;
+                let mut dv = [0.0; NX];
+                model.tangent(slopes, model.phases(phi), &v, &mut dv);
+                dv[i]
+            })
+            .sum()
+    }
+
+    /// ln |det| of a square matrix in row-major order (Gaussian elimination, partial
+    /// pivoting).
+    fn ln_abs_det(m: &[f64], n: usize) -> f64 {
+        let mut a: Vec<Vec<f64>> = (0..n).map(|i| m[i * n..(i + 1) * n].to_vec()).collect();
+        let mut ln = 0.0;
+        for c in 0..n {
+            let p = (c..n)
+                .max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))
+                .expect("rows");
+            a.swap(p, c);
+            ln += a[c][c].abs().ln();
+            for r in c + 1..n {
+                let f = a[r][c] / a[c][c];
+                for k in c..n {
+                    a[r][k] -= f * a[c][k];
+                }
+            }
+        }
+        ln
+    }
+
+    #[test]
+    fn liouville_det_of_the_monodromy_matrix_is_exp_of_the_integrated_trace() {
+        let mut s = GearSlave::new();
+        s.set_real(GearVar::En as u32, 1.0);
+        s.set_boolean(GearVar::Monodromy as u32, true);
+        s.initialize().expect("initialises");
+        let tr = trace_of_jacobian(s.model(), [1.0, 1.0], 0.3);
+        for (slopes, phi) in [([0.0, 0.0], 1.0), ([1.0, 0.0], 2.0), ([0.0, 1.0], 4.0)] {
+            let t = trace_of_jacobian(s.model(), slopes, phi);
+            assert!((t - tr).abs() < 1e-15 * tr.abs(), "trace {t} vs {tr}");
+        }
+        assert!(tr < 0.0);
+        let period = s.get_real(GearVar::MeshPeriod as u32);
+        let span = period * s.model().derived.omega_n;
+        for _ in 0..5 {
+            let crossings = s.stats().located_crossings;
+            s.do_step(period).expect("step");
+            let m: Vec<f64> = (0..(NX * NX) as u32)
+                .map(|k| s.get_real(crate::variational::MONODROMY_BASE + k))
+                .collect();
+            let ln = ln_abs_det(&m, NX);
+            assert!(
+                // Gill's step applied to the linear equation has determinant exp(h tr J)
+                // only to fifth order in h: parts in ten million over a period.
+                (ln - tr * span).abs() < 1e-6 * (tr * span).abs(),
+                "ln det M = {ln} vs trace J tau = {} ({} crossings)",
+                tr * span,
+                s.stats().located_crossings - crossings
+            );
+        }
+    }
+
+    #[test]
+    fn the_lyapunov_spectrum_sums_to_the_divergence_of_the_field() {
+        for (omega, en) in [(1.0, 0.3), (0.76, 1.2)] {
+            let mut s = GearSlave::new();
+            s.set_real(GearVar::Omega as u32, omega);
+            s.set_real(GearVar::En as u32, en);
+            s.set_integer(GearVar::Lyapunov as u32, 3);
+            s.initialize().expect("initialises");
+            let period = s.get_real(GearVar::MeshPeriod as u32);
+            s.do_step(37.5 * period).expect("run");
+            s.do_step(12.25 * period).expect("run");
+            let time = s.get_real(GearVar::LyapunovTime as u32);
+            let total: f64 = (0..NX as u32)
+                .map(|i| s.get_real(crate::variational::SPECTRUM_BASE + i))
+                .sum();
+            let tr = trace_of_jacobian(s.model(), [1.0, 1.0], 0.0);
+            assert!(
+                // The QR sums are ln |det Φ| exactly; Φ is Gill's, as above.
+                (total / time - tr).abs() < 1e-6 * tr.abs(),
+                "omega {omega}: sum of the exponents {} vs trace J {tr}",
+                total / time
+            );
+        }
     }
 
     #[test]

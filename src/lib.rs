@@ -9,6 +9,8 @@
 //! - [`variables`]: the types of the variable tables and the macro that declares a model's
 //!   variables, one row each (value references, names, units, starts, accessors);
 //! - [`engine`]: the trajectory engine the slaves share (companion, Lyapunov sums, recorder);
+//! - [`variational`]: the engine's fundamental-matrix companion (monodromy matrix, parameter
+//!   derivative, Lyapunov spectrum);
 //! - [`gear`], [`spur`]: the models' slaves, each behind its variable table;
 //! - [`models`]: the registry of the models (description and constructor);
 //! - [`slave`]: the co-simulation slave interface and the state payload codec;
@@ -34,3 +36,4 @@ pub mod slave;
 pub mod solver;
 pub mod spur;
 pub mod variables;
+pub mod variational;

@@ -3,14 +3,20 @@
 //! validated against a model with known answers. Time unit: the inverse natural frequency.
 #![forbid(unsafe_code)]
 
-use crate::engine::{Dynamics, Engine, NoIntegrals, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
-use crate::model::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
+use crate::engine::{
+    advance_block, Dynamics, Engine, NoIntegrals, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH,
+};
+use crate::model::{
+    SpurGearPair, SpurPair, SpurTangent, SpurVariational, SPUR_N, SPUR_NA, SPUR_NV, SPUR_P,
+};
 use crate::model_table;
 use crate::slave::{Reader, Slave, SlaveError, Writer};
+use crate::solver::{Integrator, SolverError, SolverSettings};
 use crate::variables::{
-    calc_param, int_output, real_output, real_param, Bound, ModelInfo, Range, Variability::Tunable,
-    Variable,
+    bool_param, calc_param, int_output, int_param, real_output, real_param, tunable, Bound,
+    ModelInfo, Range, Variability::Tunable, Variable,
 };
+use crate::variational::{Sensitivity, SENSITIVITY_STEP};
 use seq_macro::seq;
 use std::f64::consts::TAU;
 
@@ -35,6 +41,12 @@ model_table! {
         lyapunov_d0: "Separation L0 of the two-trajectory method",
         record_poincare: "Record one Poincare sample per mesh period into the poincare_* outputs",
     };
+    @ 36 {
+        Monodromy = tunable(bool_param("monodromy", false, "Integrate the variational equations of (x, x') over each doStep: the monodromy matrix of the step into monodromy[i,j] and, with monodromy_parameter, the parameter derivative into parameter_derivative[i]; not with lyapunov > 0; tunable")),
+            field |s| s.numerics.monodromy;
+        MonodromyParameter = tunable(int_param("monodromy_parameter", 0, 0, 99, "0, or the value reference of the parameter p (zeta, Fm, Fa, alpha, omega) of parameter_derivative[i] = d state[i](end)/d p; tunable")),
+            field |s| s.numerics.monodromy_parameter;
+    }
     // The integrals switch of the shared numerics: this model has none, so it stays off.
     state |s| s.numerics.integrals;
     @ 20 {
@@ -82,9 +94,22 @@ seq!(K in 1..=128 {
 /// Every SpurGearPair variable, in ascending value references.
 pub static SPUR_VARIABLES: &[Variable] = &SPUR_TABLE;
 
-/// The table's variables sorted: the numbered states lie above the recorder outputs.
-static SPUR_TABLE: [Variable; SpurVar::COUNT + RECORDER_LEN] =
-    crate::variables::sorted_by_vr(TABLE);
+const VARIATIONAL_LEN: usize = crate::variational::table_len(SPUR_P);
+
+/// The table's variables and the variational outputs, sorted (the numbered states and
+/// the variational outputs lie above the recorder's).
+static SPUR_TABLE: [Variable; SpurVar::COUNT + RECORDER_LEN + VARIATIONAL_LEN] =
+    crate::variables::sorted_by_vr(crate::variables::concat_tables(
+        &TABLE,
+        &crate::variational::output_table::<SPUR_P, VARIATIONAL_LEN>(
+            &[
+                ["monodromy[1,1]", "monodromy[1,2]"],
+                ["monodromy[2,1]", "monodromy[2,2]"],
+            ],
+            &["parameter_derivative[1]", "parameter_derivative[2]"],
+            &["lyapunov_spectrum_sum[1]", "lyapunov_spectrum_sum[2]"],
+        ),
+    ));
 
 /// The SpurGearPair model description.
 pub static SPUR_INFO: ModelInfo = ModelInfo {
@@ -126,6 +151,32 @@ impl Dynamics<SPUR_N, SPUR_NA> for SpurGearPair {
 
     fn sample(&self, y: &[f64]) -> [f64; SAMPLE_WIDTH] {
         [y[0], y[1], 0.0, 0.0]
+    }
+
+    fn advance_variational(
+        &self,
+        integrator: &mut Integrator,
+        y: &mut [f64; SPUR_N],
+        block: &mut [f64],
+        sensitivity: Option<&Sensitivity<Self>>,
+        span: f64,
+        settings: &SolverSettings,
+        observe: &mut dyn FnMut(&mut [f64], f64),
+    ) -> Result<(), SolverError> {
+        let sys = SpurVariational {
+            model: self,
+            sensitivity,
+        };
+        advance_block::<SPUR_N, SPUR_NV, _>(
+            &sys,
+            integrator,
+            y,
+            block,
+            span,
+            settings,
+            |y| self.normalize(y),
+            observe,
+        )
     }
 }
 
@@ -171,6 +222,11 @@ impl SpurSlave {
         &self.model
     }
 
+    /// The integrator's counters.
+    pub fn stats(&self) -> crate::solver::Stats {
+        self.engine.integrator.stats
+    }
+
     fn start_state(&mut self) {
         let y0 = [self.start[0], self.start[1], 0.0];
         self.engine = Engine::new(&y0, self.numerics.method(), self.numerics.d0);
@@ -181,6 +237,32 @@ impl SpurSlave {
             self.start_state();
         }
     }
+
+    /// The models at the parameter `monodromy_parameter` names moved by ±ε (see
+    /// [`crate::variational::Sensitivity`]), when the parameter derivative is asked for.
+    fn sensitivity(&self) -> Option<Sensitivity<SpurGearPair>> {
+        let vr = u32::try_from(self.numerics.monodromy_parameter).ok()?;
+        if !self.numerics.monodromy || vr == 0 {
+            return None;
+        }
+        let p = self.get_real(vr);
+        let eps = SENSITIVITY_STEP * p.abs().max(1.0);
+        let at = |x: f64| {
+            let mut t = self.clone();
+            SpurVar::write_real(&mut t, vr, x);
+            t.model
+        };
+        Some(Sensitivity {
+            plus: at(p + eps),
+            minus: at(p - eps),
+            width: (p + eps) - (p - eps),
+        })
+    }
+
+    fn check_variational(numerics: &Numerics) -> Result<(), String> {
+        numerics.check_companion("integrals")?;
+        crate::variational::check_settings(&SPUR_INFO, numerics, false)
+    }
 }
 
 impl Slave for SpurSlave {
@@ -189,7 +271,8 @@ impl Slave for SpurSlave {
     }
 
     fn get_real(&self, vr: u32) -> f64 {
-        SpurVar::read_real(self, vr)
+        crate::variational::output(self.engine.variational.as_deref(), SPUR_P, vr)
+            .unwrap_or_else(|| SpurVar::read_real(self, vr))
     }
 
     fn get_integer(&self, vr: u32) -> i32 {
@@ -218,7 +301,24 @@ impl Slave for SpurSlave {
         }
     }
 
+    fn check_set(&self, vr: u32, value: f64) -> Result<(), String> {
+        if vr == SpurVar::MonodromyParameter as u32 {
+            crate::variational::check_parameter(&SPUR_INFO, value as i32)?;
+        }
+        if self.initialized {
+            let mut n = self.numerics;
+            if vr == SpurVar::Lyapunov as u32 {
+                n.lyapunov = value as i32;
+            } else if vr == SpurVar::Monodromy as u32 {
+                n.monodromy = value != 0.0;
+            }
+            Self::check_variational(&n)?;
+        }
+        Ok(())
+    }
+
     fn initialize(&mut self) -> Result<(), SlaveError> {
+        Self::check_variational(&self.numerics).map_err(SlaveError::Inconsistent)?;
         self.start_state();
         self.initialized = true;
         Ok(())
@@ -230,6 +330,7 @@ impl Slave for SpurSlave {
 
     fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
         let rate = self.model.omega;
+        let sensitivity = self.sensitivity();
         // The outputs are the states themselves, which the engine keeps finite.
         self.engine.step(
             &self.model,
@@ -237,6 +338,7 @@ impl Slave for SpurSlave {
             &self.numerics,
             rate,
             DIVERGENCE_LIMIT,
+            sensitivity.as_ref(),
             |_| Ok(()),
         )
     }
@@ -246,6 +348,7 @@ impl Slave for SpurSlave {
         SpurVar::encode_fields(self, &mut w);
         self.engine.encode(&mut w);
         w.bool(self.initialized);
+        self.engine.encode_variational(&mut w);
     }
 
     fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError> {
@@ -254,6 +357,7 @@ impl Slave for SpurSlave {
         SpurVar::decode_fields(&mut s, &mut r)?;
         s.engine = Engine::decode(&mut r)?;
         s.initialized = r.bool()?;
+        s.engine.decode_variational(&mut r)?;
         r.finish()?;
         SpurVar::check_fields(&s)?;
         s.engine.check_normalized(&s.model)?;

@@ -795,7 +795,7 @@ macro_rules! model_table {
                     field |s| s.numerics.tolerance;
                 LocateContacts = $crate::variables::bool_param("locate_contacts", true, "Locate backlash-boundary crossings inside a substep and restart there"),
                     field |s| s.numerics.locate;
-                Lyapunov = $crate::variables::tunable($crate::variables::int_param("lyapunov", 0, 0, 2, "Largest Lyapunov exponent: 0 off, 1 two-trajectory renormalisation, 2 variational; tunable: a change during the run restarts the estimate (sums at 0, fresh perturbation) from the current state")),
+                Lyapunov = $crate::variables::tunable($crate::variables::int_param("lyapunov", 0, 0, 3, "Lyapunov exponents: 0 off; the largest by 1 two-trajectory renormalisation, 2 variational; 3 the whole spectrum of the oscillatory states (lyapunov_spectrum_sum[i], QR re-orthonormalisation; lyapunov_sum is its largest); tunable: a change during the run restarts the estimate (sums at 0, fresh perturbation) from the current state")),
                     field |s| s.numerics.lyapunov,
                     set |s, v| s.engine.set_lyapunov(&mut s.numerics, v, s.initialized);
                 LyapunovD0 = $crate::variables::real_param("lyapunov_d0", 1e-4, None, $crate::variables::Variability::Fixed, $crate::variables::Range { min: $crate::variables::Bound::Exclusive(0.0), max: $crate::variables::Bound::Inclusive(1e-1) }, $d0),

@@ -416,6 +416,7 @@ fn readme_variable_lists_are_the_table() {
         match stem {
             "member_vr" => "member_vr[j]".to_owned(),
             "member_value" => "member_value[k,j]".to_owned(),
+            "monodromy" => "monodromy[i,j]".to_owned(),
             s if s.starts_with("ensemble_poincare_delta") => "ensemble_poincare_*[k,i]".to_owned(),
             s => format!("{s}[k]"),
         }

@@ -227,11 +227,18 @@ impl ReducedGear {
     /// Dimensionless mesh forces Pₖ (model.md §7).
     #[inline(always)]
     fn mesh_forces(&self, delta: [f64; 2], rate: [f64; 2], sin: [f64; 2]) -> [f64; 2] {
+        let b = self.params.b;
+        self.mesh_forces_of([dead_zone(delta[0], b), dead_zone(delta[1], b)], rate, sin)
+    }
+
+    /// Mesh forces Pₖ for dead-zone values `g` = g(Δₖ).
+    #[inline(always)]
+    fn mesh_forces_of(&self, g: [f64; 2], rate: [f64; 2], sin: [f64; 2]) -> [f64; 2] {
         let p = &self.params;
         let mut out = [0.0; 2];
         for k in 0..2 {
-            out[k] = self.stiffness_ratio[k] * (1.0 + p.mk * sin[k]) * dead_zone(delta[k], p.b)
-                + self.damping[k] * rate[k];
+            out[k] =
+                self.stiffness_ratio[k] * (1.0 + p.mk * sin[k]) * g[k] + self.damping[k] * rate[k];
         }
         out
     }
@@ -336,9 +343,51 @@ impl ReducedGear {
     ) -> FieldParts {
         let q: [f64; NX] = std::array::from_fn(|i| q[i]);
         let p = self.mesh_forces([q[D13], q[D23]], [q[D13_RATE], q[D23_RATE]], sin);
+        self.field_of(&q, p, theta3_rate, (sin, cos), dq)
+    }
+
+    /// [`ReducedGear::oscillator_at`] with each mesh's dead zone evaluated on a given side
+    /// (`sides[k]`: +1 drive-side contact g = Δ − b, −1 back side g = Δ + b, 0 the gap)
+    /// rather than the side Δ lies on: a field affine in b within one contact mode, for
+    /// the parameter derivatives of [`super::variational`].
+    #[inline]
+    pub(crate) fn oscillator_on_sides(
+        &self,
+        q: &[f64],
+        theta3_rate: f64,
+        (sin, cos): ([f64; 2], [f64; 2]),
+        sides: [f64; 2],
+        dq: &mut [f64],
+    ) {
+        let q: [f64; NX] = std::array::from_fn(|i| q[i]);
+        let b = self.params.b;
+        let g = |k: usize| {
+            let d = q[D13 + k];
+            if sides[k] > 0.0 {
+                d - b
+            } else if sides[k] < 0.0 {
+                d + b
+            } else {
+                0.0
+            }
+        };
+        let p = self.mesh_forces_of([g(0), g(1)], [q[D13_RATE], q[D23_RATE]], sin);
+        self.field_of(&q, p, theta3_rate, (sin, cos), dq);
+    }
+
+    /// The oscillatory derivatives for mesh forces `p`.
+    #[inline(always)]
+    fn field_of(
+        &self,
+        q: &[f64; NX],
+        p: [f64; 2],
+        theta3_rate: f64,
+        (sin, cos): ([f64; 2], [f64; 2]),
+        dq: &mut [f64],
+    ) -> FieldParts {
         let theta3_acc = self.gear_acceleration(p);
         let e = self.error_forcing(theta3_rate, theta3_acc, sin, cos);
-        let acc = self.accelerations(&q, p, [self.s_hat[0] + e[0], self.s_hat[1] + e[1]]);
+        let acc = self.accelerations(q, p, [self.s_hat[0] + e[0], self.s_hat[1] + e[1]]);
         let dq = &mut dq[..NX];
         dq[..NQ].copy_from_slice(&q[X_RATE..]);
         dq[NQ..].copy_from_slice(&acc);
@@ -371,6 +420,29 @@ impl ReducedGear {
             }
         };
         [contact(0), contact(1)]
+    }
+
+    /// Contact sides of both meshes (+1 drive side, −1 back side, 0 gap) from the sides of
+    /// the four switching surfaces of [`ReducedGear::contact_switches`], or from the
+    /// oscillatory state `q` when `mode` is empty.
+    #[inline]
+    pub(crate) fn sides(&self, q: &[f64], mode: &[i8]) -> [f64; 2] {
+        let side = |k: usize| {
+            let (upper, lower) = if mode.len() >= 4 {
+                (mode[2 * k] > 0, mode[2 * k + 1] < 0)
+            } else {
+                let d = q[D13 + k];
+                (d > self.params.b, d < -self.params.b)
+            };
+            if upper {
+                1.0
+            } else if lower {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        [side(0), side(1)]
     }
 
     /// Tangent-linear derivatives: `dv = J v` for the oscillatory states, at the mesh

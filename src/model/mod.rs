@@ -14,6 +14,7 @@ mod parameters;
 mod spur;
 mod tangent;
 mod trig;
+mod variational;
 
 pub use dynamics::{dead_zone, dead_zone_slope, state, ReducedGear, Snapshot, NX, NY};
 pub use energy::{integral, IntegralSystem};
@@ -21,3 +22,4 @@ pub use parameters::{Derived, Excitation, GearParameters, Loads};
 pub use spur::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 pub use tangent::{PairSystem, TangentSystem, NA, NQ};
 pub use trig::{sin_cos, wrap_tau};
+pub use variational::{GearVariational, SpurVariational, GEAR_NV, SPUR_NV, SPUR_P};

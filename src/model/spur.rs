@@ -54,7 +54,37 @@ impl SpurGearPair {
         self.fa * w2 / ((1.0 - w2).powi(2) + (2.0 * self.zeta * self.omega).powi(2)).sqrt()
     }
 
-    fn switches_of(y: &[f64], f: &[f64], value: &mut [f64], rate: &mut [f64]) {
+    /// Tangent-linear derivatives (v₀′, v₁′) of a tangent vector `v` of (x, x′) at mesh
+    /// phase `phi` with dead-zone slope `slope`.
+    #[inline]
+    pub(crate) fn tangent(&self, slope: f64, phi: f64, v: [f64; 2]) -> (f64, f64) {
+        (
+            v[1],
+            -2.0 * self.zeta * v[1] - self.stiffness(phi) * slope * v[0],
+        )
+    }
+
+    /// ∂x″/∂φ at (x, φ).
+    #[inline]
+    pub(crate) fn phase_derivative(&self, x: f64, phi: f64) -> f64 {
+        -phi.sin() * (self.fa * self.omega * self.omega - self.alpha * dead_zone(x, 1.0))
+    }
+
+    /// The dead zone's slope from the sides of the two switching surfaces (in contact when
+    /// x − 1 > 0 or x + 1 < 0), or from `x` when `mode` is empty.
+    #[inline]
+    pub(crate) fn slope_in(x: f64, mode: &[i8]) -> f64 {
+        if mode.len() < 2 {
+            return dead_zone_slope(x, 1.0);
+        }
+        if mode[0] > 0 || mode[1] < 0 {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
+    pub(crate) fn switches_of(y: &[f64], f: &[f64], value: &mut [f64], rate: &mut [f64]) {
         value[0] = y[0] - 1.0;
         value[1] = y[0] + 1.0;
         rate[0] = f[0];
@@ -118,8 +148,7 @@ impl SpurTangent<'_> {
         dy[0] = y[1];
         dy[1] = m.acceleration(y[0], y[1], y[2]);
         dy[2] = m.omega;
-        dy[3] = y[4];
-        dy[4] = -2.0 * m.zeta * y[4] - m.stiffness(y[2]) * slope * y[3];
+        (dy[3], dy[4]) = m.tangent(slope, y[2], [y[3], y[4]]);
     }
 }
 
@@ -131,11 +160,7 @@ impl OdeSystem<SPUR_NA> for SpurTangent<'_> {
     /// In contact when x − 1 > 0 or x + 1 < 0, as the stepper's piece says (see
     /// [`OdeSystem::rhs_in_mode`]).
     fn rhs_in_mode(&self, y: &[f64; SPUR_NA], dy: &mut [f64; SPUR_NA], mode: &[i8]) {
-        if mode.len() < 2 {
-            return self.rhs(y, dy);
-        }
-        let slope = if mode[0] > 0 || mode[1] < 0 { 1.0 } else { 0.0 };
-        self.eval(y, dy, slope);
+        self.eval(y, dy, SpurGearPair::slope_in(y[0], mode));
     }
 
     fn switch_count(&self) -> usize {

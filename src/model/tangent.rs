@@ -30,7 +30,7 @@ type Phases = ([f64; 2], [f64; 2]);
 /// The reference part of an augmented system; returns θ₃′ and the mesh phases' sines and
 /// cosines for the perturbation (computed once for both parts).
 #[inline]
-fn reference(gear: &ReducedGear, head: &[f64], dhead: &mut [f64]) -> (f64, Phases) {
+pub(super) fn reference(gear: &ReducedGear, head: &[f64], dhead: &mut [f64]) -> (f64, Phases) {
     let theta3_rate = head[THETA3_RATE];
     let phases = gear.phases(head[PHI]);
     let theta3_acc = gear.oscillator_at(&head[..NX], theta3_rate, phases, &mut dhead[..NX]);
