@@ -977,7 +977,7 @@ const BAD_INTEGERS: &[(GearVar, i32, &str)] = &[
     (V::StepsPerPeriod, -128, "[4, 1000000]"),
     (V::Z1, 0, "[1, 100000]"),
     (V::Z3, -67, "[1, 100000]"),
-    (V::Lyapunov, 3, "[0, 2]"),
+    (V::Lyapunov, 4, "[0, 3]"),
     (V::Lyapunov, -1, "[0, 2]"),
     (V::Excitation, 0, "[1, 2]"),
     (V::Excitation, 3, "[1, 2]"),
@@ -1055,8 +1055,8 @@ fn multi_value_set_is_all_or_nothing() {
     assert_rejected(&f, ERROR, &["z1", "Integer"], |f| {
         f.set_real(&[V::Omega as u32, V::Z1 as u32], &[1.1, 23.0])
     });
-    assert_rejected(&f, ERROR, &["lyapunov = 3"], |f| {
-        f.set_integer(&[V::StepsPerPeriod as u32, V::Lyapunov as u32], &[64, 3])
+    assert_rejected(&f, ERROR, &["lyapunov = 4"], |f| {
+        f.set_integer(&[V::StepsPerPeriod as u32, V::Lyapunov as u32], &[64, 4])
     });
     assert_eq!(f.integer(V::StepsPerPeriod), 128);
 

@@ -133,7 +133,7 @@ SETTINGS = [
     ({"z1": "0"}, "--set z1: 0: an Integer in [1, 100000]"),
     ({"z1": "-5"}, "--set z1: -5: an Integer in [1, 100000]"),
     ({"z1": "100001"}, "--set z1: 100001: an Integer in [1, 100000]"),
-    ({"lyapunov": "3"}, "--set lyapunov: 3: an Integer in [0, 2]"),
+    ({"lyapunov": "4"}, "--set lyapunov: 4: an Integer in [0, 3]"),
     ({"steps_per_period": "2"}, "--set steps_per_period: 2: an Integer in [4, 1000000]"),
     ({"adaptive": "maybe"}, "--set adaptive: maybe: a Boolean (true/false, 1/0, yes/no, on/off)"),
     ({"adaptive": "2"}, "--set adaptive: 2: a Boolean (true/false, 1/0, yes/no, on/off)"),
