@@ -1,4 +1,5 @@
-//! Renders `modelDescription.xml` (FMI 2.0 Co-Simulation) from a model's variable table.
+//! Renders `modelDescription.xml` (FMI 2.0 Co-Simulation, and Model Exchange for a model
+//! with continuous states) from a model's variable table.
 //!
 //! The XML is produced by serialising the structs below with serde and quick-xml, never by
 //! concatenating markup, so escaping and well-formedness are the library's business. The
@@ -230,7 +231,9 @@ struct Document<'a> {
     #[serde(rename = "@variableNamingConvention")]
     variable_naming_convention: &'static str,
     #[serde(rename = "@numberOfEventIndicators")]
-    number_of_event_indicators: u32,
+    number_of_event_indicators: usize,
+    #[serde(rename = "ModelExchange", skip_serializing_if = "Option::is_none")]
+    model_exchange: Option<ModelExchange<'a>>,
     #[serde(rename = "CoSimulation")]
     co_simulation: CoSimulation<'a>,
     #[serde(rename = "UnitDefinitions", skip_serializing_if = "Option::is_none")]
@@ -261,6 +264,27 @@ struct CoSimulation<'a> {
     /// The standard's own spelling.
     #[serde(rename = "@canRunAsynchronuously")]
     can_run_asynchronuously: bool,
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
+    can_be_instantiated_only_once_per_process: bool,
+    #[serde(rename = "@canNotUseMemoryManagementFunctions")]
+    can_not_use_memory_management_functions: bool,
+    #[serde(rename = "@canGetAndSetFMUstate")]
+    can_get_and_set_fmu_state: bool,
+    #[serde(rename = "@canSerializeFMUstate")]
+    can_serialize_fmu_state: bool,
+    #[serde(rename = "@providesDirectionalDerivative")]
+    provides_directional_derivative: bool,
+}
+
+/// `ModelExchange`: the capability flags (FMI 2.0 §3.3), for the same binary.
+#[derive(Serialize)]
+struct ModelExchange<'a> {
+    #[serde(rename = "@modelIdentifier")]
+    model_identifier: &'a str,
+    #[serde(rename = "@needsExecutionTool")]
+    needs_execution_tool: bool,
+    #[serde(rename = "@completedIntegratorStepNotNeeded")]
+    completed_integrator_step_not_needed: bool,
     #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
     can_be_instantiated_only_once_per_process: bool,
     #[serde(rename = "@canNotUseMemoryManagementFunctions")]
@@ -379,6 +403,9 @@ struct RealElement {
     max: Option<String>,
     #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
     start: Option<String>,
+    /// The 1-based ModelVariables index of the state this is the derivative of.
+    #[serde(rename = "@derivative", skip_serializing_if = "Option::is_none")]
+    derivative: Option<usize>,
 }
 
 #[derive(Serialize)]
@@ -401,6 +428,8 @@ struct BooleanElement {
 struct ModelStructure {
     #[serde(rename = "Outputs", skip_serializing_if = "Option::is_none")]
     outputs: Option<Unknowns>,
+    #[serde(rename = "Derivatives", skip_serializing_if = "Option::is_none")]
+    derivatives: Option<Unknowns>,
     #[serde(rename = "InitialUnknowns", skip_serializing_if = "Option::is_none")]
     initial_unknowns: Option<Unknowns>,
 }
@@ -435,7 +464,7 @@ impl<'a> Document<'a> {
         let variables = info
             .variables
             .iter()
-            .map(scalar_variable)
+            .map(|v| scalar_variable(info, v))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Document {
             fmi_version: "2.0",
@@ -444,7 +473,17 @@ impl<'a> Document<'a> {
             description: info.description,
             generation_tool: GENERATION_TOOL,
             variable_naming_convention: "flat",
-            number_of_event_indicators: 0,
+            number_of_event_indicators: info.event_indicators.len(),
+            model_exchange: info.provides_model_exchange().then_some(ModelExchange {
+                model_identifier: info.identifier,
+                needs_execution_tool: false,
+                completed_integrator_step_not_needed: true,
+                can_be_instantiated_only_once_per_process: false,
+                can_not_use_memory_management_functions: true,
+                can_get_and_set_fmu_state: true,
+                can_serialize_fmu_state: true,
+                provides_directional_derivative: false,
+            }),
             co_simulation: CoSimulation {
                 model_identifier: info.identifier,
                 needs_execution_tool: false,
@@ -531,8 +570,11 @@ fn unit_definitions(variables: &[Variable]) -> Result<Option<UnitDefinitions>, D
     Ok((!units.is_empty()).then_some(UnitDefinitions { units }))
 }
 
-/// The `ScalarVariable` of one table row, after checking its unit and start value.
-fn scalar_variable(v: &Variable) -> Result<ScalarVariable<'_>, DescriptionError> {
+/// The `ScalarVariable` of one table row of `info`, after checking its unit and start value.
+fn scalar_variable<'a>(
+    info: &ModelInfo,
+    v: &'a Variable,
+) -> Result<ScalarVariable<'a>, DescriptionError> {
     let name = v.name;
     if v.ty != VarType::Real && v.unit.is_some() {
         return Err(DescriptionError::UnitOnNonReal { name });
@@ -599,12 +641,26 @@ fn scalar_variable(v: &Variable) -> Result<ScalarVariable<'_>, DescriptionError>
                     .map(|x| real(x, || format!("{which} of {name}")))
                     .transpose()
             };
+            let derivative = match v.derivative_of {
+                Some(state) => Some(
+                    info.variables
+                        .iter()
+                        .position(|s| s.vr == state && s.ty == VarType::Real)
+                        .map(|i| i + 1)
+                        .ok_or(DescriptionError::Start {
+                            name,
+                            problem: "the derivative of a value reference that is no Real variable",
+                        })?,
+                ),
+                None => None,
+            };
             Typed::Real(RealElement {
                 unit: v.unit,
                 display_unit: v.display_unit,
                 min: bound(v.range.min, "min")?,
                 max: bound(v.range.max, "max")?,
                 start,
+                derivative,
             })
         }
         (VarType::Integer, start @ (Start::None | Start::Integer(_))) => {
@@ -667,10 +723,23 @@ pub fn structure_indices(variables: &[Variable]) -> (Vec<usize>, Vec<usize>) {
     (outputs, initial_unknowns)
 }
 
+/// The 1-based ModelVariables indices of the state derivatives, in the order of the state
+/// vector (FMI 2.0 §2.2.8: `Derivatives` lists every one, and that order is the state
+/// vector's).
+pub fn derivative_indices(variables: &[Variable]) -> Vec<usize> {
+    variables
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.derivative_of.is_some())
+        .map(|(i, _)| i + 1)
+        .collect()
+}
+
 fn model_structure(variables: &[Variable]) -> ModelStructure {
     let (outputs, initial_unknowns) = structure_indices(variables);
     ModelStructure {
         outputs: Unknowns::of(outputs),
+        derivatives: Unknowns::of(derivative_indices(variables)),
         initial_unknowns: Unknowns::of(initial_unknowns),
     }
 }

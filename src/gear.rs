@@ -2,6 +2,7 @@
 //! variable table [`GEAR_VARIABLES`].
 #![forbid(unsafe_code)]
 
+mod me;
 mod members;
 
 use crate::engine::{Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
@@ -14,8 +15,8 @@ use crate::model_table;
 use crate::slave::{Codec, Reader, Slave, SlaveError, Writer};
 use crate::solver::SolverSettings;
 use crate::variables::{
-    bool_param, calc_param, int_output, int_param, real_input, real_output, real_param, shown_in,
-    ModelInfo, Range, Value, VarType,
+    bool_param, calc_param, derivative, int_output, int_param, real_input, real_output, real_param,
+    shown_in, ModelInfo, Range, Value, VarType,
     Variability::{Fixed, Tunable},
     Variable,
 };
@@ -162,7 +163,7 @@ model_table! {
         Theta3 = real_output("theta3", None, Some("rad"), "Rotation angle of the gear"),
             get |s| s.engine.z[state::THETA3];
         Phase = real_output("phase", None, Some("rad"), "Mesh phase phi, in [0, 2 pi); the mesh phases are phi + psi_k"),
-            get |s| s.engine.z[state::PHI];
+            get |s| crate::model::wrap_tau(s.engine.z[state::PHI]);
         #[checked] X1 = real_output("x1", None, Some("m"), "Bearing translation x of pinion 1"),
             snap |p| p.translations[0];
         #[checked] Y1 = real_output("y1", None, Some("m"), "Bearing translation y of pinion 1"),
@@ -220,6 +221,105 @@ model_table! {
         ExcitationWork = real_output("excitation_work", None, Some("J"), "Work of the mesh stiffness variation and transmission error on the meshes since initialization, integral of sum_k (1/2 dk_k/dt f(delta_k)^2 - F_k de_k/dt) dt (with energy_balance; else 0)"),
             get |s| s.integral(integral::EXCITATION);
     }
+    // Model Exchange: the continuous states that are not variables above (the state vector
+    // is the engine's: X, delta13, delta23, their rates, theta3, theta3_rate, phi) and the
+    // derivative of every state, in the order of the state vector.
+    @ 300 {
+        StateX1 = real_output("X_x1", None, None, "Continuous state x1/bc: the bearing translation x1 in units of bc"),
+            get |s| s.engine.z[state::X];
+        StateY1 = real_output("X_y1", None, None, "Continuous state y1/bc: the bearing translation y1 in units of bc"),
+            get |s| s.engine.z[state::X + 1];
+        StateZb1 = real_output("X_zb1", None, None, "Continuous state zb1/bc: the bearing translation zb1 in units of bc"),
+            get |s| s.engine.z[state::X + 2];
+        StateX2 = real_output("X_x2", None, None, "Continuous state x2/bc: the bearing translation x2 in units of bc"),
+            get |s| s.engine.z[state::X + 3];
+        StateY2 = real_output("X_y2", None, None, "Continuous state y2/bc: the bearing translation y2 in units of bc"),
+            get |s| s.engine.z[state::X + 4];
+        StateZb2 = real_output("X_zb2", None, None, "Continuous state zb2/bc: the bearing translation zb2 in units of bc"),
+            get |s| s.engine.z[state::X + 5];
+        StateX3 = real_output("X_x3", None, None, "Continuous state x3/bc: the bearing translation x3 in units of bc"),
+            get |s| s.engine.z[state::X + 6];
+        StateY3 = real_output("X_y3", None, None, "Continuous state y3/bc: the bearing translation y3 in units of bc"),
+            get |s| s.engine.z[state::X + 7];
+        StateZb3 = real_output("X_zb3", None, None, "Continuous state zb3/bc: the bearing translation zb3 in units of bc"),
+            get |s| s.engine.z[state::X + 8];
+        StateX1Rate = real_output("X_x1_rate", None, None, "Continuous state d(X_x1)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE];
+        StateY1Rate = real_output("X_y1_rate", None, None, "Continuous state d(X_y1)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 1];
+        StateZb1Rate = real_output("X_zb1_rate", None, None, "Continuous state d(X_zb1)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 2];
+        StateX2Rate = real_output("X_x2_rate", None, None, "Continuous state d(X_x2)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 3];
+        StateY2Rate = real_output("X_y2_rate", None, None, "Continuous state d(X_y2)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 4];
+        StateZb2Rate = real_output("X_zb2_rate", None, None, "Continuous state d(X_zb2)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 5];
+        StateX3Rate = real_output("X_x3_rate", None, None, "Continuous state d(X_x3)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 6];
+        StateY3Rate = real_output("X_y3_rate", None, None, "Continuous state d(X_y3)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 7];
+        StateZb3Rate = real_output("X_zb3_rate", None, None, "Continuous state d(X_zb3)/d(tau), tau = omega_n t"),
+            get |s| s.engine.z[state::X_RATE + 8];
+        Theta3Rate = real_output("theta3_rate", None, Some("rad"), "Continuous state d(theta3)/d(tau) = w3/omega_n"),
+            get |s| s.engine.z[state::THETA3_RATE];
+        Phi = real_output("phi", None, Some("rad"), "Continuous state: the mesh phase phi; in Co-Simulation kept in [0, 2 pi) (= phase), in Model Exchange integrated by the importer without wrapping (phase is phi mod 2 pi)"),
+            get |s| s.engine.z[state::PHI];
+    }
+    @ 330 {
+        DerXX1 = derivative("der(X_x1)", GearVar::StateX1 as u32, Some("1/s"), "Time derivative of X_x1"),
+            get |s| s.derivative(state::X);
+        DerXY1 = derivative("der(X_y1)", GearVar::StateY1 as u32, Some("1/s"), "Time derivative of X_y1"),
+            get |s| s.derivative(state::X + 1);
+        DerXZb1 = derivative("der(X_zb1)", GearVar::StateZb1 as u32, Some("1/s"), "Time derivative of X_zb1"),
+            get |s| s.derivative(state::X + 2);
+        DerXX2 = derivative("der(X_x2)", GearVar::StateX2 as u32, Some("1/s"), "Time derivative of X_x2"),
+            get |s| s.derivative(state::X + 3);
+        DerXY2 = derivative("der(X_y2)", GearVar::StateY2 as u32, Some("1/s"), "Time derivative of X_y2"),
+            get |s| s.derivative(state::X + 4);
+        DerXZb2 = derivative("der(X_zb2)", GearVar::StateZb2 as u32, Some("1/s"), "Time derivative of X_zb2"),
+            get |s| s.derivative(state::X + 5);
+        DerXX3 = derivative("der(X_x3)", GearVar::StateX3 as u32, Some("1/s"), "Time derivative of X_x3"),
+            get |s| s.derivative(state::X + 6);
+        DerXY3 = derivative("der(X_y3)", GearVar::StateY3 as u32, Some("1/s"), "Time derivative of X_y3"),
+            get |s| s.derivative(state::X + 7);
+        DerXZb3 = derivative("der(X_zb3)", GearVar::StateZb3 as u32, Some("1/s"), "Time derivative of X_zb3"),
+            get |s| s.derivative(state::X + 8);
+        DerDelta13 = derivative("der(delta13)", GearVar::Delta13 as u32, Some("1/s"), "Time derivative of delta13 (omega_n delta13_rate)"),
+            get |s| s.derivative(state::D13);
+        DerDelta23 = derivative("der(delta23)", GearVar::Delta23 as u32, Some("1/s"), "Time derivative of delta23 (omega_n delta23_rate)"),
+            get |s| s.derivative(state::D23);
+        DerXX1Rate = derivative("der(X_x1_rate)", GearVar::StateX1Rate as u32, Some("1/s"), "Time derivative of X_x1_rate"),
+            get |s| s.derivative(state::X_RATE);
+        DerXY1Rate = derivative("der(X_y1_rate)", GearVar::StateY1Rate as u32, Some("1/s"), "Time derivative of X_y1_rate"),
+            get |s| s.derivative(state::X_RATE + 1);
+        DerXZb1Rate = derivative("der(X_zb1_rate)", GearVar::StateZb1Rate as u32, Some("1/s"), "Time derivative of X_zb1_rate"),
+            get |s| s.derivative(state::X_RATE + 2);
+        DerXX2Rate = derivative("der(X_x2_rate)", GearVar::StateX2Rate as u32, Some("1/s"), "Time derivative of X_x2_rate"),
+            get |s| s.derivative(state::X_RATE + 3);
+        DerXY2Rate = derivative("der(X_y2_rate)", GearVar::StateY2Rate as u32, Some("1/s"), "Time derivative of X_y2_rate"),
+            get |s| s.derivative(state::X_RATE + 4);
+        DerXZb2Rate = derivative("der(X_zb2_rate)", GearVar::StateZb2Rate as u32, Some("1/s"), "Time derivative of X_zb2_rate"),
+            get |s| s.derivative(state::X_RATE + 5);
+        DerXX3Rate = derivative("der(X_x3_rate)", GearVar::StateX3Rate as u32, Some("1/s"), "Time derivative of X_x3_rate"),
+            get |s| s.derivative(state::X_RATE + 6);
+        DerXY3Rate = derivative("der(X_y3_rate)", GearVar::StateY3Rate as u32, Some("1/s"), "Time derivative of X_y3_rate"),
+            get |s| s.derivative(state::X_RATE + 7);
+        DerXZb3Rate = derivative("der(X_zb3_rate)", GearVar::StateZb3Rate as u32, Some("1/s"), "Time derivative of X_zb3_rate"),
+            get |s| s.derivative(state::X_RATE + 8);
+        DerDelta13Rate = derivative("der(delta13_rate)", GearVar::Delta13Rate as u32, Some("1/s"), "Time derivative of delta13_rate"),
+            get |s| s.derivative(state::D13_RATE);
+        DerDelta23Rate = derivative("der(delta23_rate)", GearVar::Delta23Rate as u32, Some("1/s"), "Time derivative of delta23_rate"),
+            get |s| s.derivative(state::D23_RATE);
+        DerTheta3 = derivative("der(theta3)", GearVar::Theta3 as u32, Some("rad/s"), "Time derivative of theta3 (= w3)"),
+            get |s| s.derivative(state::THETA3);
+        DerTheta3Rate = derivative("der(theta3_rate)", GearVar::Theta3Rate as u32, Some("rad/s"), "Time derivative of theta3_rate"),
+            get |s| s.derivative(state::THETA3_RATE);
+        DerPhi = derivative("der(phi)", GearVar::Phi as u32, Some("rad/s"), "Time derivative of phi (= mesh_frequency)"),
+            get |s| s.derivative(state::PHI);
+    }
+    // Whether the instance is one of Model Exchange (saved, so a restored state keeps it).
+    state |s| s.model_exchange;
     recorder |s| s.engine, @ 1001, names RECORDER_NAMES, descriptions [
         "delta13 at Poincare sample k of the last doStep (k <= poincare_count)",
         "delta13_rate at Poincare sample k of the last doStep",
@@ -256,6 +356,7 @@ pub static GEAR_INFO: ModelInfo = ModelInfo {
     // 300 mesh periods at the defaults, communicated once per mesh period (checked by a
     // unit test against the model's own mesh period).
     default_experiment: (0.0, 0.097_862_724_834_361_33, 3.262_090_827_812_044e-4),
+    event_indicators: me::EVENT_INDICATORS,
 };
 
 /// The CombiningGear slave.
@@ -282,6 +383,8 @@ pub struct GearSlave {
     ensemble: Option<Ensemble>,
     /// Warnings of the last step, to be logged once.
     warnings: Vec<String>,
+    /// A Model Exchange instance: the importer integrates the state ([`crate::me`]).
+    model_exchange: bool,
 }
 
 impl Default for GearSlave {
@@ -373,6 +476,7 @@ impl GearSlave {
             member_value: [[0.0; members::SLOTS]; members::MAX_MEMBERS],
             ensemble: None,
             warnings: Vec::new(),
+            model_exchange: false,
         };
         GearVar::apply_starts(&mut s);
         s.rebuild();
@@ -502,6 +606,9 @@ impl Slave for GearSlave {
     }
 
     fn check_set(&self, vr: u32, value: f64) -> Result<(), String> {
+        if self.model_exchange {
+            self.check_model_exchange_set(vr, value)?;
+        }
         if self.initialized && vr == GearVar::Lyapunov as u32 && value != 0.0 {
             let mut n = self.numerics;
             n.lyapunov = value as i32;
@@ -651,7 +758,13 @@ impl Slave for GearSlave {
                 "ensemble settings without the ensemble's members".into(),
             ));
         }
-        s.engine.check_normalized(&s.model)?;
+        if s.model_exchange {
+            // The importer integrates the mesh phase without wrapping it; the settings must
+            // still be ones Model Exchange accepts.
+            crate::me::ModelExchange::check_model_exchange(&s).map_err(SlaveError::Decode)?;
+        } else {
+            s.engine.check_normalized(&s.model)?;
+        }
         *self = s;
         Ok(())
     }
@@ -666,6 +779,14 @@ impl Slave for GearSlave {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn model_exchange(&self) -> Option<&dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+
+    fn model_exchange_mut(&mut self) -> Option<&mut dyn crate::me::ModelExchange> {
+        Some(self)
     }
 }
 

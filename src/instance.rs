@@ -1,5 +1,6 @@
-//! One FMU instance in safe Rust: the FMI 2.0 Co-Simulation state machine, argument and
-//! range validation, time keeping, and FMU-state snapshots and their serialisation.
+//! One FMU instance in safe Rust: the FMI 2.0 Co-Simulation and Model Exchange state
+//! machines, argument and range validation, time keeping, and FMU-state snapshots and their
+//! serialisation. The Model Exchange functions are in [`me`].
 //!
 //! Conventions (also in the README):
 //! - a call that is refused (illegal in the current state, unknown value reference, wrong
@@ -15,11 +16,16 @@
 //! named after FMI functions assume it was.
 #![forbid(unsafe_code)]
 
+mod me;
+
+pub use me::EventInfo;
+
 use crate::slave::{Slave, SlaveError};
 use crate::variables::{fnv1a64, Causality, ModelInfo, VarType, Variability, Variable};
 use std::fmt;
 
-/// The FMI 2.0 Co-Simulation states (FMI 2.0 §4.2.4) an instance can be in.
+/// The FMI 2.0 states an instance can be in: those of Co-Simulation (FMI 2.0 §4.2.4) and
+/// the two of Model Exchange (§3.2.3); the others are shared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum State {
     /// After `fmi2Instantiate` or `fmi2Reset`.
@@ -36,11 +42,16 @@ pub enum State {
     Terminated,
     /// After an error of the integration.
     Error,
+    /// Model Exchange: after `fmi2ExitInitializationMode` and `fmi2EnterEventMode`.
+    EventMode,
+    /// Model Exchange: after `fmi2EnterContinuousTimeMode`; the importer integrates.
+    ContinuousTimeMode,
 }
 
 impl State {
-    const fn bit(self) -> u8 {
-        1 << (self as u8)
+    /// The state's bit in the masks of [`Function::allowed`].
+    pub const fn bit(self) -> u16 {
+        1 << (self as u16)
     }
     fn code(self) -> i32 {
         self as i32
@@ -55,6 +66,8 @@ impl State {
             StepCanceled,
             Terminated,
             Error,
+            EventMode,
+            ContinuousTimeMode,
         ]
         .get(usize::try_from(c).ok()?)
         .copied()
@@ -67,30 +80,64 @@ impl fmt::Display for State {
     }
 }
 
-/// Sets of states, as bit masks.
+/// Sets of Co-Simulation states, as bit masks.
 mod mask {
     use super::State::*;
-    pub const ANY: u8 = 0x7f;
-    pub const SET: u8 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
-    pub const GET: u8 = InitializationMode.bit()
+    pub const ANY: u16 = Instantiated.bit()
+        | InitializationMode.bit()
         | StepComplete.bit()
         | StepFailed.bit()
         | StepCanceled.bit()
         | Terminated.bit()
         | Error.bit();
-    pub const STATUS: u8 =
+    pub const SET: u16 = Instantiated.bit() | InitializationMode.bit() | StepComplete.bit();
+    pub const GET: u16 = InitializationMode.bit()
+        | StepComplete.bit()
+        | StepFailed.bit()
+        | StepCanceled.bit()
+        | Terminated.bit()
+        | Error.bit();
+    pub const STATUS: u16 =
         StepComplete.bit() | StepFailed.bit() | StepCanceled.bit() | Terminated.bit();
-    pub const TERMINATE: u8 = StepComplete.bit() | StepFailed.bit() | StepCanceled.bit();
-    pub const OUTPUT_DERIVATIVES: u8 =
+    pub const TERMINATE: u16 = StepComplete.bit() | StepFailed.bit() | StepCanceled.bit();
+    pub const OUTPUT_DERIVATIVES: u16 =
         StepComplete.bit() | StepFailed.bit() | StepCanceled.bit() | Terminated.bit() | Error.bit();
+}
+
+/// Sets of Model Exchange states (FMI 2.0 §3.2.3), as bit masks.
+mod me_mask {
+    use super::State::*;
+    pub const ANY: u16 = Instantiated.bit()
+        | InitializationMode.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit()
+        | Terminated.bit()
+        | Error.bit();
+    pub const SET_REAL: u16 =
+        Instantiated.bit() | InitializationMode.bit() | EventMode.bit() | ContinuousTimeMode.bit();
+    pub const SET: u16 = Instantiated.bit() | InitializationMode.bit() | EventMode.bit();
+    pub const GET: u16 = InitializationMode.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit()
+        | Terminated.bit()
+        | Error.bit();
+    pub const MODES: u16 = EventMode.bit() | ContinuousTimeMode.bit();
+    pub const DERIVATIVES: u16 =
+        EventMode.bit() | ContinuousTimeMode.bit() | Terminated.bit() | Error.bit();
+    pub const NOMINALS: u16 = Instantiated.bit()
+        | EventMode.bit()
+        | ContinuousTimeMode.bit()
+        | Terminated.bit()
+        | Error.bit();
 }
 
 /// Declares [`Function`] from the standard's state table: one row per function, its name
 /// (the C name without the `fmi2` prefix) and the states it may be called in.
 macro_rules! functions {
-    ($($f:ident: $allowed:expr,)*) => {
+    ($($f:ident: $allowed:expr, $me:expr;)*) => {
         /// The FMI functions that depend on the instance state, with the states each may be
-        /// called in (FMI 2.0 §4.2.4, Co-Simulation state machine).
+        /// called in: in Co-Simulation (FMI 2.0 §4.2.4) and in Model Exchange (§3.2.3); 0
+        /// for a function of the other interface.
         #[derive(Debug, Clone, Copy, PartialEq, Eq)]
         #[allow(missing_docs)]
         pub enum Function {
@@ -108,10 +155,17 @@ macro_rules! functions {
                 }
             }
 
-            /// The states this function may be called in.
-            pub const fn allowed(self) -> u8 {
+            /// The Co-Simulation states this function may be called in.
+            pub const fn allowed(self) -> u16 {
                 match self {
                     $(Function::$f => $allowed),*
+                }
+            }
+
+            /// The Model Exchange states this function may be called in.
+            pub const fn allowed_in_model_exchange(self) -> u16 {
+                match self {
+                    $(Function::$f => $me),*
                 }
             }
         }
@@ -119,37 +173,47 @@ macro_rules! functions {
 }
 
 functions! {
-    SetDebugLogging: mask::ANY,
-    FreeInstance: mask::ANY,
-    SetupExperiment: State::Instantiated.bit(),
-    EnterInitializationMode: State::Instantiated.bit(),
-    ExitInitializationMode: State::InitializationMode.bit(),
-    Terminate: mask::TERMINATE,
-    Reset: mask::ANY,
-    GetReal: mask::GET,
-    GetInteger: mask::GET,
-    GetBoolean: mask::GET,
-    GetString: mask::GET,
-    SetReal: mask::SET,
-    SetInteger: mask::SET,
-    SetBoolean: mask::SET,
-    SetString: mask::SET,
-    GetFMUstate: mask::ANY,
-    SetFMUstate: mask::ANY,
-    FreeFMUstate: mask::ANY,
-    SerializedFMUstateSize: mask::ANY,
-    SerializeFMUstate: mask::ANY,
-    DeSerializeFMUstate: mask::ANY,
-    GetDirectionalDerivative: mask::GET,
-    SetRealInputDerivatives: mask::SET,
-    GetRealOutputDerivatives: mask::OUTPUT_DERIVATIVES,
-    DoStep: State::StepComplete.bit(),
-    CancelStep: 0,
-    GetStatus: mask::STATUS,
-    GetRealStatus: mask::STATUS,
-    GetIntegerStatus: mask::STATUS,
-    GetBooleanStatus: mask::STATUS,
-    GetStringStatus: mask::STATUS,
+    SetDebugLogging: mask::ANY, me_mask::ANY;
+    FreeInstance: mask::ANY, me_mask::ANY;
+    SetupExperiment: State::Instantiated.bit(), State::Instantiated.bit();
+    EnterInitializationMode: State::Instantiated.bit(), State::Instantiated.bit();
+    ExitInitializationMode: State::InitializationMode.bit(), State::InitializationMode.bit();
+    Terminate: mask::TERMINATE, me_mask::MODES;
+    Reset: mask::ANY, me_mask::ANY;
+    GetReal: mask::GET, me_mask::GET;
+    GetInteger: mask::GET, me_mask::GET;
+    GetBoolean: mask::GET, me_mask::GET;
+    GetString: mask::GET, me_mask::GET;
+    SetReal: mask::SET, me_mask::SET_REAL;
+    SetInteger: mask::SET, me_mask::SET;
+    SetBoolean: mask::SET, me_mask::SET;
+    SetString: mask::SET, me_mask::SET;
+    GetFMUstate: mask::ANY, me_mask::ANY;
+    SetFMUstate: mask::ANY, me_mask::ANY;
+    FreeFMUstate: mask::ANY, me_mask::ANY;
+    SerializedFMUstateSize: mask::ANY, me_mask::ANY;
+    SerializeFMUstate: mask::ANY, me_mask::ANY;
+    DeSerializeFMUstate: mask::ANY, me_mask::ANY;
+    GetDirectionalDerivative: mask::GET, me_mask::GET;
+    SetRealInputDerivatives: mask::SET, 0;
+    GetRealOutputDerivatives: mask::OUTPUT_DERIVATIVES, 0;
+    DoStep: State::StepComplete.bit(), 0;
+    CancelStep: 0, 0;
+    GetStatus: mask::STATUS, 0;
+    GetRealStatus: mask::STATUS, 0;
+    GetIntegerStatus: mask::STATUS, 0;
+    GetBooleanStatus: mask::STATUS, 0;
+    GetStringStatus: mask::STATUS, 0;
+    EnterEventMode: 0, me_mask::MODES;
+    NewDiscreteStates: 0, State::EventMode.bit();
+    EnterContinuousTimeMode: 0, State::EventMode.bit();
+    CompletedIntegratorStep: 0, State::ContinuousTimeMode.bit();
+    SetTime: 0, me_mask::MODES;
+    SetContinuousStates: 0, State::ContinuousTimeMode.bit();
+    GetEventIndicators: 0, me_mask::GET;
+    GetContinuousStates: 0, me_mask::GET;
+    GetDerivatives: 0, me_mask::DERIVATIVES;
+    GetNominalsOfContinuousStates: 0, me_mask::NOMINALS;
 }
 
 impl Function {
@@ -186,7 +250,7 @@ const fn str_eq(a: &str, b: &str) -> bool {
 /// The interface type asked for in `fmi2Instantiate`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FmuType {
-    /// `fmi2ModelExchange` (not provided).
+    /// `fmi2ModelExchange`.
     ModelExchange,
     /// `fmi2CoSimulation`.
     CoSimulation,
@@ -243,6 +307,18 @@ pub enum FmuError {
         function: &'static str,
         /// Current state.
         state: State,
+    },
+    /// The function belongs to the other interface than the instance's.
+    #[error("Illegal call sequence: {function} is not allowed in state {state}: it is a function of {other}, and this instance was instantiated for {interface}")]
+    OtherInterface {
+        /// Function name.
+        function: &'static str,
+        /// Current state.
+        state: State,
+        /// The interface the function belongs to.
+        other: &'static str,
+        /// The instance's interface.
+        interface: &'static str,
     },
     /// No variable has this value reference.
     #[error("unknown value reference {vr} in {function}")]
@@ -428,6 +504,8 @@ pub struct Instance {
     start_time: f64,
     stop_time: Option<f64>,
     last_successful_time: f64,
+    /// Instantiated for Model Exchange ([`me`]) rather than Co-Simulation.
+    model_exchange: bool,
 }
 
 impl fmt::Debug for Instance {
@@ -442,28 +520,23 @@ impl fmt::Debug for Instance {
 }
 
 impl Instance {
-    /// `fmi2Instantiate` for co-simulation: checks the name, the interface type and the
-    /// instantiation token.
+    /// `fmi2Instantiate`: checks the name, the interface type and the instantiation token.
     pub fn new(name: &str, fmu_type: FmuType, guid: &str) -> FmuResult<Self> {
         if name.is_empty() {
             return Err(FmuError::Instantiate(
                 "instanceName must not be empty".into(),
             ));
         }
-        match fmu_type {
-            FmuType::CoSimulation => {}
-            FmuType::ModelExchange => {
-                return Err(FmuError::Instantiate(
-                    "fmuType fmi2ModelExchange is not supported: this FMU implements fmi2CoSimulation only".into(),
-                ))
-            }
+        let model_exchange = match fmu_type {
+            FmuType::CoSimulation => false,
+            FmuType::ModelExchange => true,
             FmuType::Other(t) => {
                 return Err(FmuError::Instantiate(format!(
                     "fmuType {t} is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)"
                 )))
             }
-        }
-        let Some(slave) = crate::models::by_guid(guid).map(|m| (m.new)()) else {
+        };
+        let Some(mut slave) = crate::models::by_guid(guid).map(|m| (m.new)()) else {
             let known: Vec<String> = models()
                 .map(|m| format!("{} {}", m.identifier, m.guid()))
                 .collect();
@@ -472,6 +545,18 @@ impl Instance {
                 known.join(", ")
             )));
         };
+        if model_exchange {
+            let info = slave.info();
+            match slave.model_exchange_mut() {
+                Some(m) if info.provides_model_exchange() => m.enter_model_exchange(),
+                _ => {
+                    return Err(FmuError::Instantiate(format!(
+                        "fmuType fmi2ModelExchange: {} provides fmi2CoSimulation only",
+                        info.identifier
+                    )))
+                }
+            }
+        }
         Ok(Self {
             guid_hash: fnv1a64(guid.as_bytes(), FNV_BASIS),
             name: name.to_owned(),
@@ -481,7 +566,21 @@ impl Instance {
             start_time: 0.0,
             stop_time: None,
             last_successful_time: 0.0,
+            model_exchange,
         })
+    }
+
+    /// Whether the instance was instantiated for Model Exchange.
+    pub fn is_model_exchange(&self) -> bool {
+        self.model_exchange
+    }
+
+    fn interface_name(model_exchange: bool) -> &'static str {
+        if model_exchange {
+            "Model Exchange"
+        } else {
+            "Co-Simulation"
+        }
     }
 
     /// Instance name.
@@ -511,8 +610,20 @@ impl Instance {
 
     /// Fails with "Illegal call sequence" unless `f` may be called now.
     pub fn check(&self, f: Function) -> FmuResult<()> {
-        if f.allowed() & self.state.bit() != 0 {
+        let (mine, other) = if self.model_exchange {
+            (f.allowed_in_model_exchange(), f.allowed())
+        } else {
+            (f.allowed(), f.allowed_in_model_exchange())
+        };
+        if mine & self.state.bit() != 0 {
             Ok(())
+        } else if mine == 0 && other != 0 {
+            Err(FmuError::OtherInterface {
+                function: f.name(),
+                state: self.state,
+                other: Self::interface_name(!self.model_exchange),
+                interface: Self::interface_name(self.model_exchange),
+            })
         } else {
             Err(FmuError::IllegalCall {
                 function: f.name(),
@@ -554,6 +665,12 @@ impl Instance {
         trial
             .initialize()
             .map_err(|e| FmuError::Argument(format!("fmi2ExitInitializationMode: {e}")))?;
+        if self.model_exchange {
+            if let Some(m) = trial.model_exchange() {
+                m.check_model_exchange()
+                    .map_err(|e| FmuError::Argument(format!("fmi2ExitInitializationMode: {e}")))?;
+            }
+        }
         trial
             .check_outputs()
             .map_err(|detail| FmuError::NotFinite {
@@ -563,7 +680,11 @@ impl Instance {
         self.slave = trial;
         self.time = self.start_time;
         self.last_successful_time = self.start_time;
-        self.state = State::StepComplete;
+        self.state = if self.model_exchange {
+            State::EventMode
+        } else {
+            State::StepComplete
+        };
         Ok(())
     }
 
@@ -576,6 +697,11 @@ impl Instance {
     /// `fmi2Reset`: back to Instantiated with the start values.
     pub fn reset(&mut self) -> FmuResult<()> {
         self.slave = self.slave.fresh();
+        if self.model_exchange {
+            if let Some(m) = self.slave.model_exchange_mut() {
+                m.enter_model_exchange();
+            }
+        }
         self.state = State::Instantiated;
         self.time = 0.0;
         self.start_time = 0.0;
@@ -703,6 +829,15 @@ impl Instance {
             Causality::Output if !before_init => not("outputs take start values only before initialization ends"),
             Causality::Parameter if v.variability == Variability::Fixed && !before_init => {
                 not("it is a fixed parameter; set it before fmi2ExitInitializationMode or after fmi2Reset")
+            }
+            Causality::Parameter if self.state == State::ContinuousTimeMode => {
+                not("in Model Exchange a tunable parameter is set in Event Mode (fmi2EnterEventMode first)")
+            }
+            Causality::Input
+                if self.state == State::ContinuousTimeMode
+                    && v.variability != Variability::Continuous =>
+            {
+                not("in Continuous-Time Mode only continuous inputs may be set")
             }
             _ => Ok(()),
         }
@@ -932,9 +1067,33 @@ impl Instance {
         // Before fmi2ExitInitializationMode the model is not initialized, after it it is
         // (Error, reached also by a caught panic, may be either): a state whose two parts
         // disagree was not written by this FMU, and would make set start values ineffective.
+        let saved_me = slave
+            .model_exchange()
+            .is_some_and(|m| m.is_model_exchange());
+        if saved_me != self.model_exchange {
+            return Err(FmuError::BadState(format!(
+                "saved by an instance of {}, this one is of {}",
+                Self::interface_name(saved_me),
+                Self::interface_name(self.model_exchange)
+            )));
+        }
+        let state_of_other = if self.model_exchange {
+            matches!(state, State::StepComplete)
+        } else {
+            matches!(state, State::EventMode | State::ContinuousTimeMode)
+        };
+        if state_of_other {
+            return Err(FmuError::BadState(format!(
+                "instance state {state} is not one of {}",
+                Self::interface_name(self.model_exchange)
+            )));
+        }
         let consistent = match state {
             State::Instantiated | State::InitializationMode => !slave.initialized(),
-            State::StepComplete | State::Terminated => slave.initialized(),
+            State::StepComplete
+            | State::Terminated
+            | State::EventMode
+            | State::ContinuousTimeMode => slave.initialized(),
             _ => true,
         };
         if !consistent {

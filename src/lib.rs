@@ -12,6 +12,8 @@
 //! - [`gear`], [`spur`]: the models' slaves, each behind its variable table;
 //! - [`models`]: the registry of the models (description and constructor);
 //! - [`slave`]: the co-simulation slave interface and the state payload codec;
+//! - [`me`]: the Model Exchange side of a slave (states, derivatives, event indicators),
+//!   independent of the FMI version;
 //! - [`instance`]: the FMI state machine, validation and state serialisation, in safe Rust;
 //! - [`description`]: `modelDescription.xml` rendered from a table;
 //! - [`ensemble`]: many members integrated in lockstep in SIMD lanes, each bit-identical to
@@ -27,6 +29,7 @@ pub mod ensemble;
 pub mod fmi2;
 pub mod gear;
 pub mod instance;
+pub mod me;
 pub mod model;
 pub mod models;
 pub mod simd;

@@ -70,6 +70,16 @@ pub trait Slave: Send {
     /// longer rebuild it).
     fn initialized(&self) -> bool;
 
+    /// The Model Exchange side of the slave ([`crate::me`]); `None` for a model without it.
+    fn model_exchange(&self) -> Option<&dyn crate::me::ModelExchange> {
+        None
+    }
+
+    /// [`Slave::model_exchange`], to change the state.
+    fn model_exchange_mut(&mut self) -> Option<&mut dyn crate::me::ModelExchange> {
+        None
+    }
+
     /// Warnings of the last successful step, each to be logged once (by default none).
     fn take_warnings(&mut self) -> Vec<String> {
         Vec::new()

@@ -7,9 +7,10 @@ use crate::engine::{Dynamics, Engine, NoIntegrals, Numerics, RECORDER_CAPACITY, 
 use crate::model::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 use crate::model_table;
 use crate::slave::{Reader, Slave, SlaveError, Writer};
+use crate::solver::OdeSystem;
 use crate::variables::{
-    calc_param, int_output, real_output, real_param, Bound, ModelInfo, Range, Variability::Tunable,
-    Variable,
+    calc_param, derivative, int_output, real_output, real_param, Bound, ModelInfo, Range,
+    Variability::Tunable, Variable,
 };
 use seq_macro::seq;
 use std::f64::consts::TAU;
@@ -45,7 +46,7 @@ model_table! {
         Contact = int_output("contact", "Contact state: +1 drive side, 0 in the backlash gap, -1 back side"),
             get |s| i32::from(s.engine.z[0] > 1.0) - i32::from(s.engine.z[0] < -1.0);
         Phase = real_output("phase", None, Some("rad"), "Mesh phase Omega tau, in [0, 2 pi)"),
-            get |s| s.engine.z[2];
+            get |s| crate::model::wrap_tau(s.engine.z[2]);
         LyapunovSum = real_output("lyapunov_sum", None, None, "Running sum of ln(L_i/L0) of the largest-Lyapunov-exponent estimate"),
             get |s| s.engine.lyapunov_sum;
         LyapunovTime = real_output("lyapunov_time", None, None, "Dimensionless time covered by lyapunov_sum"),
@@ -53,6 +54,20 @@ model_table! {
         PoincareCount = int_output("poincare_count", "Poincare samples taken in the last doStep (the last 128 of them are in the poincare_* outputs)"),
             get |s| i32::try_from(s.engine.samples_taken).unwrap_or(i32::MAX);
     }
+    // Model Exchange: the mesh phase as a continuous state, and the derivative of each state
+    // (the state vector is x, x_rate, phi).
+    @ 40 {
+        Phi = real_output("phi", None, Some("rad"), "Continuous state: the mesh phase Omega tau; in Co-Simulation kept in [0, 2 pi) (= phase), in Model Exchange integrated by the importer without wrapping (phase is phi mod 2 pi)"),
+            get |s| s.engine.z[2];
+        DerX = derivative("der(x)", SpurVar::X as u32, None, "Time derivative of x (= x_rate)"),
+            get |s| s.derivative(0);
+        DerXRate = derivative("der(x_rate)", SpurVar::XRate as u32, None, "Time derivative of x_rate"),
+            get |s| s.derivative(1);
+        DerPhi = derivative("der(phi)", SpurVar::Phi as u32, Some("rad"), "Time derivative of phi (= omega; the time unit is the inverse natural frequency)"),
+            get |s| s.derivative(2);
+    }
+    // Whether the instance is one of Model Exchange (saved, so a restored state keeps it).
+    state |s| s.model_exchange;
     @ 30 {
         MeshPeriod = calc_param("mesh_period", Some("s"), Tunable, "One mesh period 2 pi/Omega (time unit: inverse natural frequency)"),
             get |s| TAU / s.model.omega;
@@ -81,7 +96,14 @@ pub static SPUR_INFO: ModelInfo = ModelInfo {
     variables: SPUR_VARIABLES,
     // 300 mesh periods at Ω = 0.8, communicated once per mesh period.
     default_experiment: (0.0, 300.0 * TAU / 0.8, TAU / 0.8),
+    event_indicators: SPUR_EVENT_INDICATORS,
 };
+
+/// The event indicators of Model Exchange, in the order of `fmi2GetEventIndicators`.
+const SPUR_EVENT_INDICATORS: &[&str] = &[
+    "x - 1: the teeth enter or leave drive-side contact",
+    "x + 1: the teeth enter or leave back-side contact",
+];
 
 const DIVERGENCE_LIMIT: f64 = 1e8;
 
@@ -125,6 +147,8 @@ pub struct SpurSlave {
     start: [f64; 2],
     engine: Engine<SPUR_N, SPUR_NA>,
     initialized: bool,
+    /// A Model Exchange instance: the importer integrates the state ([`crate::me`]).
+    model_exchange: bool,
 }
 
 impl Default for SpurSlave {
@@ -148,6 +172,7 @@ impl SpurSlave {
             start: [0.0; 2],
             engine: Engine::new(&[0.0; SPUR_N], None, 0.0),
             initialized: false,
+            model_exchange: false,
         };
         SpurVar::apply_starts(&mut s);
         s.start_state();
@@ -206,6 +231,15 @@ impl Slave for SpurSlave {
         }
     }
 
+    fn check_set(&self, vr: u32, value: f64) -> Result<(), String> {
+        match SPUR_INFO.variable(vr) {
+            Some(v) if self.model_exchange => {
+                crate::me::check_numerics_set(&self.numerics, None, v.name, value)
+            }
+            _ => Ok(()),
+        }
+    }
+
     fn initialize(&mut self) -> Result<(), SlaveError> {
         self.start_state();
         self.initialized = true;
@@ -244,7 +278,12 @@ impl Slave for SpurSlave {
         s.initialized = r.bool()?;
         r.finish()?;
         SpurVar::check_fields(&s)?;
-        s.engine.check_normalized(&s.model)?;
+        if s.model_exchange {
+            // The importer integrates the mesh phase without wrapping it.
+            crate::me::ModelExchange::check_model_exchange(&s).map_err(SlaveError::Decode)?;
+        } else {
+            s.engine.check_normalized(&s.model)?;
+        }
         *self = s;
         Ok(())
     }
@@ -259,6 +298,78 @@ impl Slave for SpurSlave {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn model_exchange(&self) -> Option<&dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+
+    fn model_exchange_mut(&mut self) -> Option<&mut dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+}
+
+impl SpurSlave {
+    /// The time derivative of state `k` at the current state (time in units of the inverse
+    /// natural frequency).
+    fn derivative(&self, k: usize) -> f64 {
+        let mut f = [0.0; SPUR_N];
+        self.model.rhs(&self.engine.state(), &mut f);
+        f[k]
+    }
+}
+
+/// SpurGearPair in Model Exchange: state `[x, x_rate, phi]`, event indicators x ∓ 1.
+impl crate::me::ModelExchange for SpurSlave {
+    fn enter_model_exchange(&mut self) {
+        self.model_exchange = true;
+    }
+
+    fn is_model_exchange(&self) -> bool {
+        self.model_exchange
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.engine.z[..SPUR_N]);
+    }
+
+    fn check_continuous_states(&self, x: &[f64]) -> Result<(), String> {
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = SPUR_INFO.states().nth(i).map_or("?", |(s, _)| s.name);
+            return Err(format!("x[{i}] ({name}) = {} is not finite", x[i]));
+        }
+        let mut y = [0.0; SPUR_N];
+        y.copy_from_slice(x);
+        let mut f = [0.0; SPUR_N];
+        self.model.rhs(&y, &mut f);
+        if f.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err("with this state a derivative would not be a finite number".into())
+        }
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        self.engine.z[..SPUR_N].copy_from_slice(x);
+    }
+
+    fn derivatives(&self, dx: &mut [f64]) {
+        let mut f = [0.0; SPUR_N];
+        self.model.rhs(&self.engine.state(), &mut f);
+        dx.copy_from_slice(&f);
+    }
+
+    fn event_indicators(&self, z: &mut [f64]) {
+        let x = self.engine.z[0];
+        z.copy_from_slice(&[x - 1.0, x + 1.0]);
+    }
+
+    fn nominals(&self, x: &mut [f64]) {
+        x.fill(1.0);
+    }
+
+    fn check_model_exchange(&self) -> Result<(), String> {
+        crate::me::check_numerics(&self.numerics, None)
     }
 }
 

@@ -175,6 +175,10 @@ pub struct Variable {
     pub range: Range,
     /// Description.
     pub description: &'static str,
+    /// For the time derivative of a continuous state (Model Exchange): the value reference
+    /// of that state. The states of the model, in the order of its state vector, are those
+    /// the derivative rows name, in ascending value references of the derivatives.
+    pub derivative_of: Option<u32>,
 }
 
 impl Variable {
@@ -281,6 +285,14 @@ pub const UNITS: &[Unit] = &[
         display: Some(("deg", 57.295_779_513_082_32)),
     },
     Unit {
+        name: "1/s",
+        kg: 0,
+        m: 0,
+        s: -1,
+        rad: 0,
+        display: None,
+    },
+    Unit {
         name: "rad/s",
         kg: 0,
         m: 0,
@@ -301,6 +313,10 @@ pub struct ModelInfo {
     pub variables: &'static [Variable],
     /// DefaultExperiment: start, stop, step `[s]`.
     pub default_experiment: (f64, f64, f64),
+    /// The event indicators of Model Exchange, in the order of `fmi2GetEventIndicators`:
+    /// what each one is (empty for a model without Model Exchange, i.e. without
+    /// derivative rows).
+    pub event_indicators: &'static [&'static str],
 }
 
 impl ModelInfo {
@@ -309,6 +325,21 @@ impl ModelInfo {
     pub fn variable(&self, vr: u32) -> Option<&'static Variable> {
         let i = self.variables.binary_search_by_key(&vr, |v| v.vr).ok()?;
         Some(&self.variables[i])
+    }
+
+    /// The continuous states and their derivatives (Model Exchange), in the order of the
+    /// state vector: `(state, derivative)` for each derivative row, in ascending value
+    /// references of the derivatives.
+    pub fn states(&self) -> impl Iterator<Item = (&'static Variable, &'static Variable)> + '_ {
+        self.variables.iter().filter_map(|d| {
+            let s = self.variable(d.derivative_of?)?;
+            Some((s, d))
+        })
+    }
+
+    /// Whether the model provides Model Exchange (it has continuous states).
+    pub fn provides_model_exchange(&self) -> bool {
+        self.states().next().is_some()
     }
 
     /// The variable named `name`, if any.
@@ -322,6 +353,9 @@ impl ModelInfo {
         let mut text = String::from(self.identifier);
         for v in self.variables {
             text.push_str(&format!("|{v:?}"));
+        }
+        for e in self.event_indicators {
+            text.push_str(&format!("|event indicator {e}"));
         }
         let h1 = fnv1a64(text.as_bytes(), 0xcbf2_9ce4_8422_2325);
         let h2 = fnv1a64(text.as_bytes(), 0x8422_2325_cbf2_9ce4);
@@ -367,6 +401,7 @@ pub const fn real_param(
         display_unit: None,
         range,
         description,
+        derivative_of: None,
     }
 }
 
@@ -390,6 +425,7 @@ pub const fn int_param(
         display_unit: None,
         range: Range::closed(min as f64, max as f64),
         description,
+        derivative_of: None,
     }
 }
 
@@ -415,6 +451,7 @@ pub const fn bool_param(name: &'static str, start: bool, description: &'static s
         display_unit: None,
         range: Range::closed(0.0, 1.0),
         description,
+        derivative_of: None,
     }
 }
 
@@ -437,6 +474,7 @@ pub const fn real_input(
         display_unit: None,
         range: Range::ANY,
         description,
+        derivative_of: None,
     }
 }
 
@@ -464,6 +502,7 @@ pub const fn real_output(
         display_unit: None,
         range: Range::ANY,
         description,
+        derivative_of: None,
     }
 }
 
@@ -481,6 +520,7 @@ pub const fn int_output(name: &'static str, description: &'static str) -> Variab
         display_unit: None,
         range: Range::ANY,
         description,
+        derivative_of: None,
     }
 }
 
@@ -503,6 +543,22 @@ pub const fn calc_param(
         display_unit: None,
         range: Range::ANY,
         description,
+        derivative_of: None,
+    }
+}
+
+/// Builds the time derivative of the continuous state with value reference `state`: a
+/// continuous output computed from the state (Model Exchange reads it through
+/// `fmi2GetDerivatives` too).
+pub const fn derivative(
+    name: &'static str,
+    state: u32,
+    unit: Option<&'static str>,
+    description: &'static str,
+) -> Variable {
+    Variable {
+        derivative_of: Some(state),
+        ..real_output(name, None, unit, description)
     }
 }
 

@@ -179,9 +179,13 @@ fn instantiate_rejects_wrong_guid_model_exchange_and_bad_names() {
     null_guid.guid = None;
     assert_instantiation_fails(&null_guid, &["fmuGUID", "NULL"]);
 
+    // fmi2ModelExchange is an interface of this FMU (tests/me_abi.rs).
     let mut me = good.clone();
     me.fmu_type = fmi2ModelExchange;
-    assert_instantiation_fails(&me, &["fmi2ModelExchange", "not supported"]);
+    let (c, _log) = instantiate_raw(&me);
+    assert!(!c.is_null());
+    // SAFETY: a live instance, freed once.
+    unsafe { fmi2FreeInstance(c) };
 
     let mut unknown_type = good.clone();
     unknown_type.fmu_type = 7;

@@ -159,7 +159,8 @@ fn rendering_reads_back_as_the_table() {
     assert_eq!(parsed.root["guid"], GEAR_INFO.guid());
     assert_eq!(parsed.root["description"], GEAR_INFO.description);
     assert_eq!(parsed.root["variableNamingConvention"], "flat");
-    assert_eq!(parsed.root["numberOfEventIndicators"], "0");
+    // The four backlash boundaries delta13 -+ b, delta23 -+ b (Model Exchange).
+    assert_eq!(parsed.root["numberOfEventIndicators"], "4");
     assert!(!parsed.root.contains_key("generationDateAndTime"));
 
     let cs = &parsed.co_simulation;

@@ -1,4 +1,5 @@
-//! The FMI 2.0 Co-Simulation C ABI: all 34 `fmi2*` functions.
+//! The FMI 2.0 C ABI: the 34 `fmi2*` functions of Co-Simulation and the common ones, and in
+//! [`me`] the 10 of Model Exchange.
 //!
 //! This is the only module with `unsafe`. Every export is a thin shell declared through
 //! [`export!`], which names the function once: its C name is the Rust name, the
@@ -75,6 +76,9 @@ macro_rules! export {
     };
 }
 
+pub mod me;
+pub use me::*;
+
 // ---------------------------------------------------------------------------------------
 // Inquiry, creation, destruction
 // ---------------------------------------------------------------------------------------
@@ -96,7 +100,7 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
 pub const INSTANTIATE: &str = "fmi2Instantiate";
 
 /// `fmi2Instantiate`. Returns NULL (after logging the reason, when a logger is given) for
-/// a NULL or empty name, Model Exchange, or a GUID this binary does not provide.
+/// a NULL or empty name, an unknown interface type, or a GUID this binary does not provide.
 ///
 /// # Safety
 /// Pointer arguments are NULL or valid per the FMI 2.0 standard; `functions` must stay

@@ -243,6 +243,7 @@ impl GearSlave {
             member_value: [[0.0; SLOTS]; MAX_MEMBERS],
             ensemble: None,
             warnings: Vec::new(),
+            model_exchange: self.model_exchange,
         };
         for (j, &vr) in self.member_vr.iter().enumerate() {
             let x = self.member_value[k][j];

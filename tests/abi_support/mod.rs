@@ -31,7 +31,12 @@ pub const REACHABLE: [State; 5] = [
 
 /// Whether `f` may be called in `s` according to the crate's own mask.
 pub fn allowed(f: Function, s: State) -> bool {
-    f.allowed() & (1u8 << s as u8) != 0
+    f.allowed() & s.bit() != 0
+}
+
+/// Whether `f` may be called in `s` of a Model Exchange instance according to the crate.
+pub fn allowed_in_model_exchange(f: Function, s: State) -> bool {
+    f.allowed_in_model_exchange() & s.bit() != 0
 }
 
 /// The crate's state as a state of the standard's state machine ([`oracle::State`]).
@@ -44,6 +49,8 @@ pub fn standard_state(s: State) -> oracle::State {
         State::StepCanceled => oracle::State::StepCanceled,
         State::Terminated => oracle::State::Terminated,
         State::Error => oracle::State::Error,
+        State::EventMode => oracle::State::EventMode,
+        State::ContinuousTimeMode => oracle::State::ContinuousTimeMode,
     }
 }
 

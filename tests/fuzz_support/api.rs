@@ -1,4 +1,4 @@
-//! The library under test as a table of function pointers: the 34 `fmi2*` exports either
+//! The library under test as a table of function pointers: the 44 `fmi2*` exports (34 of Co-Simulation and the common ones, 10 of Model Exchange) either
 //! linked into the test binary from the rlib, or looked up in a shared library loaded with
 //! `libloading` (the packaged binary, as an importer loads it).
 
@@ -18,9 +18,12 @@ pub(crate) type SetFn<T> =
 pub(crate) type StatusFn<T> =
     unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut T) -> fmi2Status;
 
+/// A getter of a Model Exchange vector: `fmi2GetDerivatives` and its kin.
+pub(crate) type VectorFn = unsafe extern "C" fn(fmi2Component, *mut fmi2Real, usize) -> fmi2Status;
+
 macro_rules! api {
     ($($field:ident: $sym:ident: $ty:ty),* $(,)?) => {
-        /// The 34 exports of one copy of the library.
+        /// The 44 exports of one copy of the library.
         pub struct Api {
             $(#[allow(missing_docs)] pub $field: $ty,)*
             /// What the pointers point into (for messages).
@@ -109,6 +112,19 @@ api! {
     get_integer_status: fmi2GetIntegerStatus: StatusFn<fmi2Integer>,
     get_boolean_status: fmi2GetBooleanStatus: StatusFn<fmi2Boolean>,
     get_string_status: fmi2GetStringStatus: StatusFn<fmi2String>,
+    enter_event_mode: fmi2EnterEventMode: CompFn,
+    new_discrete_states: fmi2NewDiscreteStates:
+        unsafe extern "C" fn(fmi2Component, *mut combining_gear::fmi2::me::fmi2EventInfo) -> fmi2Status,
+    enter_continuous_time_mode: fmi2EnterContinuousTimeMode: CompFn,
+    completed_integrator_step: fmi2CompletedIntegratorStep: unsafe extern "C" fn(
+        fmi2Component, fmi2Boolean, *mut fmi2Boolean, *mut fmi2Boolean) -> fmi2Status,
+    set_time: fmi2SetTime: unsafe extern "C" fn(fmi2Component, fmi2Real) -> fmi2Status,
+    set_continuous_states: fmi2SetContinuousStates:
+        unsafe extern "C" fn(fmi2Component, *const fmi2Real, usize) -> fmi2Status,
+    get_event_indicators: fmi2GetEventIndicators: VectorFn,
+    get_continuous_states: fmi2GetContinuousStates: VectorFn,
+    get_derivatives: fmi2GetDerivatives: VectorFn,
+    get_nominals_of_continuous_states: fmi2GetNominalsOfContinuousStates: VectorFn,
 }
 
 impl Api {

@@ -18,7 +18,7 @@ pub fn env_or<T: FromStr>(name: &str, default: T) -> T {
 #[derive(Debug, Clone)]
 pub struct Config {
     /// Relative weight of each function ([`F::ALL`] order).
-    pub weights: [u32; 34],
+    pub weights: [u32; F::COUNT],
     /// Percent of calls chosen among those the target's state allows.
     pub legal_bias: u64,
     /// Most instances alive at once.
@@ -35,7 +35,7 @@ pub struct Config {
 impl Config {
     /// Every function, weighted towards the ones with the most arguments and effects.
     pub fn all() -> Self {
-        let mut w = [0u32; 34];
+        let mut w = [0u32; F::COUNT];
         for (f, x) in [
             (F::GetTypesPlatform, 1),
             (F::GetVersion, 1),
@@ -71,6 +71,16 @@ impl Config {
             (F::GetIntegerStatus, 1),
             (F::GetBooleanStatus, 1),
             (F::GetStringStatus, 1),
+            (F::EnterEventMode, 3),
+            (F::NewDiscreteStates, 3),
+            (F::EnterContinuousTimeMode, 3),
+            (F::CompletedIntegratorStep, 3),
+            (F::SetTime, 3),
+            (F::SetContinuousStates, 5),
+            (F::GetEventIndicators, 2),
+            (F::GetContinuousStates, 2),
+            (F::GetDerivatives, 3),
+            (F::GetNominalsOfContinuousStates, 1),
         ] {
             w[f.index()] = x;
         }
@@ -88,7 +98,7 @@ impl Config {
     /// machine, reads and short steps.
     pub fn setters() -> Self {
         let mut c = Self::all();
-        c.weights = [0; 34];
+        c.weights = [0; F::COUNT];
         for (f, x) in [
             (F::Instantiate, 1),
             (F::SetupExperiment, 2),

@@ -89,6 +89,10 @@ impl<'a> Fuzzer<'a> {
                 let s = f.snapshot(i);
                 f.models[m].fresh = s.bytes;
                 f.drop_instance(i);
+                let i = f.new_valid_instance_of(m, true, "fresh");
+                let s = f.snapshot(i);
+                f.models[m].fresh_me = s.bytes;
+                f.drop_instance(i);
             }
             cache
                 .lock()
@@ -103,8 +107,15 @@ impl<'a> Fuzzer<'a> {
         format!("fuzz{}", self.next_name)
     }
 
-    /// Instantiates a valid instance of model `m` (a checking call) and returns its index.
+    /// Instantiates a valid Co-Simulation instance of model `m` (a checking call) and
+    /// returns its index.
     pub(crate) fn new_valid_instance(&mut self, m: usize, why: &str) -> usize {
+        self.new_valid_instance_of(m, false, why)
+    }
+
+    /// Instantiates a valid instance of model `m`, of Model Exchange if `me` (a checking
+    /// call), and returns its index.
+    pub(crate) fn new_valid_instance_of(&mut self, m: usize, me: bool, why: &str) -> usize {
         let name = self.fresh_name();
         let log = Arc::new(Collector::default());
         let cb = callbacks(&log);
@@ -115,7 +126,11 @@ impl<'a> Fuzzer<'a> {
         let c = unsafe {
             (self.api.instantiate)(
                 cname.as_ptr(),
-                fmi2CoSimulation,
+                if me {
+                    fmi2ModelExchange
+                } else {
+                    fmi2CoSimulation
+                },
                 self.models[m].guid.as_ptr(),
                 null(),
                 &cb,
@@ -133,6 +148,7 @@ impl<'a> Fuzzer<'a> {
         self.insts.push(Inst {
             c,
             model: m,
+            me,
             name,
             log,
             logger: true,
@@ -170,7 +186,8 @@ impl<'a> Fuzzer<'a> {
         if self.insts.is_empty() {
             if self.chance(85) {
                 let m = self.below(2) as usize;
-                let i = self.new_valid_instance(m, "pool");
+                let me = self.chance(35);
+                let i = self.new_valid_instance_of(m, me, "pool");
                 let s = self.snapshot(i);
                 self.finish(i, s);
             } else {
@@ -184,7 +201,7 @@ impl<'a> Fuzzer<'a> {
         let legal_only = self.chance(self.config.legal_bias);
         let total: u64 = F::ALL
             .iter()
-            .filter(|&&f| !legal_only || legal(f, st))
+            .filter(|&&f| !legal_only || legal(f, self.insts[i].me, st))
             .map(|&f| u64::from(weights[f.index()]))
             .sum();
         if total == 0 {
@@ -193,7 +210,7 @@ impl<'a> Fuzzer<'a> {
         let mut r = self.below(total);
         let mut chosen = F::GetReal;
         for f in F::ALL {
-            if legal_only && !legal(f, st) {
+            if legal_only && !legal(f, self.insts[i].me, st) {
                 continue;
             }
             let w = u64::from(weights[f.index()]);
@@ -247,6 +264,16 @@ impl<'a> Fuzzer<'a> {
             | F::GetIntegerStatus
             | F::GetBooleanStatus
             | F::GetStringStatus => self.fuzz_status(f, i),
+            F::EnterEventMode
+            | F::NewDiscreteStates
+            | F::EnterContinuousTimeMode
+            | F::CompletedIntegratorStep
+            | F::SetTime
+            | F::SetContinuousStates
+            | F::GetEventIndicators
+            | F::GetContinuousStates
+            | F::GetDerivatives
+            | F::GetNominalsOfContinuousStates => self.fuzz_model_exchange(f, i),
         }
     }
 
@@ -263,7 +290,16 @@ impl<'a> Fuzzer<'a> {
                 let _ = (api.enter_initialization_mode)(c);
                 self.insts[i].f.st = State::InitializationMode;
             }
-            if target >= 2 {
+            if target >= 2 && self.insts[i].me {
+                // Model Exchange: Event Mode, then Continuous-Time Mode a mesh period on.
+                let _ = (api.exit_initialization_mode)(c);
+                let _ = (api.enter_continuous_time_mode)(c);
+                self.insts[i].f.st = State::ContinuousTimeMode;
+                let period = self.read_real(i, "mesh_period");
+                if (api.set_time)(c, period) == OK {
+                    self.insts[i].f.time = period;
+                }
+            } else if target >= 2 {
                 let _ = (api.exit_initialization_mode)(c);
                 self.insts[i].f.st = State::StepComplete;
                 let period = self.read_real(i, "mesh_period");

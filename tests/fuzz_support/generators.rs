@@ -230,17 +230,26 @@ impl Fuzzer<'_> {
 
     /// A serialized state for `fmi2DeSerializeFMUstate` and what the reference expects of
     /// it: (bytes, expectation, forged, description).
-    pub(crate) fn some_state_bytes(&mut self, m: usize) -> (Vec<u8>, Expect, bool, String) {
+    pub(crate) fn some_state_bytes(
+        &mut self,
+        m: usize,
+        me: bool,
+    ) -> (Vec<u8>, Expect, bool, String) {
         let live: Vec<usize> = (0..self.handles.len()).collect();
         let base = if !live.is_empty() && self.chance(80) {
             let k = self.pick(&live);
-            (self.handles[k].bytes.clone(), self.handles[k].model)
+            (
+                self.handles[k].bytes.clone(),
+                self.handles[k].model,
+                self.handles[k].me,
+            )
         } else {
             let mm = if self.chance(80) { m } else { 1 - m };
-            (self.models[mm].fresh.clone(), mm)
+            let mme = if self.chance(85) { me } else { !me };
+            (self.models[mm].fresh_of(mme).to_vec(), mm, mme)
         };
-        let (mut b, bm) = base;
-        let own = if bm == m {
+        let (mut b, bm, bme) = base;
+        let own = if bm == m && bme == me {
             Expect::Is(OK)
         } else {
             Expect::Is(ERROR)

@@ -25,6 +25,8 @@ pub struct Model {
     pub(crate) phase: usize,
     /// Serialized state of a fresh instance.
     pub(crate) fresh: Vec<u8>,
+    /// Serialized state of a fresh instance of Model Exchange.
+    pub(crate) fresh_me: Vec<u8>,
 }
 
 impl Model {
@@ -42,6 +44,16 @@ impl Model {
             ints: of(VarType::Integer),
             bools: of(VarType::Boolean),
             fresh: Vec::new(),
+            fresh_me: Vec::new(),
+        }
+    }
+
+    /// The serialized state of a fresh instance of the interface (`me`: Model Exchange).
+    pub(crate) fn fresh_of(&self, me: bool) -> &[u8] {
+        if me {
+            &self.fresh_me
+        } else {
+            &self.fresh
         }
     }
     pub(crate) fn var(&self, name: &str) -> &'static Variable {
@@ -124,6 +136,8 @@ pub struct Snap {
 pub(crate) struct Inst {
     pub(crate) c: fmi2Component,
     pub(crate) model: usize,
+    /// Instantiated for Model Exchange.
+    pub(crate) me: bool,
     /// The name the logger reports.
     pub(crate) name: String,
     pub(crate) log: Arc<Collector>,
@@ -139,6 +153,8 @@ pub(crate) struct Inst {
 pub(crate) struct Saved {
     pub(crate) ptr: fmi2FMUstate,
     pub(crate) model: usize,
+    /// Saved by an instance of Model Exchange.
+    pub(crate) me: bool,
     pub(crate) f: Fields,
     pub(crate) bytes: Vec<u8>,
     /// The variable values of the state saved, when known (not for forged states).
@@ -165,6 +181,8 @@ pub(crate) fn code_of(s: State) -> i32 {
         State::StepComplete => 2,
         State::Terminated => 5,
         State::Error => 6,
+        State::EventMode => 7,
+        State::ContinuousTimeMode => 8,
         // `fmi2StepFailed` and `fmi2StepCanceled` need fmi2Discard from fmi2DoStep or
         // asynchronous steps, neither of which this FMU has; without an instance or after
         // fmi2Fatal there is nothing to serialize.
@@ -180,6 +198,8 @@ pub(crate) fn state_of_code(c: i32) -> Option<State> {
         2 => State::StepComplete,
         5 => State::Terminated,
         6 => State::Error,
+        7 => State::EventMode,
+        8 => State::ContinuousTimeMode,
         _ => return None,
     })
 }
@@ -187,14 +207,23 @@ pub(crate) fn state_of_code(c: i32) -> Option<State> {
 /// Whether `f` passes the state check in `s`: the standard's table for the functions that
 /// act on an instance; the others (the inquiries, `fmi2Instantiate`) have no instance state
 /// to check and are legal whichever instance the fuzzer picked.
-pub(crate) fn legal(f: F, s: State) -> bool {
-    !f.takes_instance() || oracle::allowed(f, s)
+pub(crate) fn legal(f: F, me: bool, s: State) -> bool {
+    !f.takes_instance() || oracle::allowed_in(interface(me), f, s)
+}
+
+/// The oracle's interface of an instance (`me`: Model Exchange).
+pub(crate) fn interface(me: bool) -> oracle::Interface {
+    if me {
+        oracle::Interface::ModelExchange
+    } else {
+        oracle::Interface::CoSimulation
+    }
 }
 
 /// The state after `f`, called in `s`, returned `status`: the oracle's edge of the state
 /// machine (not for `fmi2SetFMUstate`, after which the state is the one saved).
-pub(crate) fn state_after(f: F, s: State, status: oracle::Status) -> State {
-    match oracle::after(f, s, status) {
+pub(crate) fn state_after(f: F, me: bool, s: State, status: oracle::Status) -> State {
+    match oracle::after_in(interface(me), f, s, status) {
         oracle::Next::To(next) => next,
         oracle::Next::Restored => unreachable!("after {}, the state is the one saved", f.name()),
     }

@@ -11,9 +11,9 @@ pub struct Stats {
     /// Fuzzed calls (the random ones).
     pub calls: u64,
     /// Fuzzed calls per function ([`F::ALL`] order).
-    pub per_function: [u64; 34],
+    pub per_function: [u64; F::COUNT],
     /// Fuzzed calls that returned fmi2OK per function.
-    pub ok_per_function: [u64; 34],
+    pub ok_per_function: [u64; F::COUNT],
     /// Statuses returned: OK, Warning, Discard, Error, Fatal, Pending.
     pub by_status: [u64; 6],
     /// Calls made by the checks (snapshots, reads for the step-size model).
@@ -35,7 +35,7 @@ pub struct Stats {
     /// Forged states tried.
     pub forged_tried: u64,
     /// States visited (by code).
-    pub states_seen: [u64; 7],
+    pub states_seen: [u64; 9],
     /// Inputs (runs or libFuzzer inputs).
     pub inputs: u64,
     /// The slowest fuzzed call and its duration.
@@ -46,8 +46,8 @@ impl Default for Stats {
     fn default() -> Self {
         Self {
             calls: 0,
-            per_function: [0; 34],
-            ok_per_function: [0; 34],
+            per_function: [0; F::COUNT],
+            ok_per_function: [0; F::COUNT],
             by_status: [0; 6],
             check_calls: 0,
             instances: 0,
@@ -58,7 +58,7 @@ impl Default for Stats {
             states_tried: 0,
             forged_accepted: 0,
             forged_tried: 0,
-            states_seen: [0; 7],
+            states_seen: [0; 9],
             inputs: 0,
             slowest: (Duration::ZERO, String::new()),
         }
@@ -69,14 +69,14 @@ impl Stats {
     /// Adds another run's counters.
     pub fn add(&mut self, o: &Stats) {
         self.calls += o.calls;
-        for k in 0..34 {
+        for k in 0..F::COUNT {
             self.per_function[k] += o.per_function[k];
             self.ok_per_function[k] += o.ok_per_function[k];
         }
         for k in 0..6 {
             self.by_status[k] += o.by_status[k];
         }
-        for k in 0..7 {
+        for k in 0..9 {
             self.states_seen[k] += o.states_seen[k];
         }
         self.check_calls += o.check_calls;
@@ -124,12 +124,14 @@ impl Stats {
         );
         let _ = writeln!(
             s,
-            "states visited: Instantiated {}, InitializationMode {}, StepComplete {}, Terminated {}, Error {}",
+            "states visited: Instantiated {}, InitializationMode {}, StepComplete {}, Terminated {}, Error {}, EventMode {}, ContinuousTimeMode {}",
             self.states_seen[0],
             self.states_seen[1],
             self.states_seen[2],
             self.states_seen[5],
-            self.states_seen[6]
+            self.states_seen[6],
+            self.states_seen[7],
+            self.states_seen[8]
         );
         let _ = write!(s, "per function (calls/ok):");
         for f in F::ALL {

@@ -7,8 +7,13 @@
  * re-initialize -> terminate -> freeInstance. Each cycle also takes the refusal paths: an
  * out-of-range set, a set in range refused because it would make a variable non-finite
  * (checked on a copy of the model), a corrupted serialized state, and an accepted set, so
- * the error-logging and copy-and-check paths run too. Exit status: 0 when every call
- * returned what it should, 1 otherwise.
+ * the error-logging and copy-and-check paths run too. Then one Model Exchange life cycle
+ * of the same model: instantiate (fmi2ModelExchange) -> initialize -> Event Mode ->
+ * fmi2NewDiscreteStates -> Continuous-Time Mode -> 20 explicit Euler steps of
+ * fmi2SetTime / fmi2SetContinuousStates / fmi2GetDerivatives / fmi2GetEventIndicators /
+ * fmi2CompletedIntegratorStep, a refused non-finite state and a refused wrong count, an event
+ * (fmi2EnterEventMode) -> get/set FMU state -> fmi2DoStep refused -> terminate -> free.
+ * Exit status: 0 when every call returned what it should, 1 otherwise.
  *
  * usage: driver LIBRARY CYCLES GUID [GUID2]   (GUID of CombiningGear, GUID2 of SpurGearPair)
  */
@@ -42,6 +47,16 @@ typedef fmi2Status (*state_in_t)(fmi2Component, fmi2FMUstate);
 typedef fmi2Status (*state_size_t)(fmi2Component, fmi2FMUstate, size_t *);
 typedef fmi2Status (*serialize_t)(fmi2Component, fmi2FMUstate, char *, size_t);
 typedef fmi2Status (*deserialize_t)(fmi2Component, const char *, size_t, fmi2FMUstate *);
+typedef struct {
+    int newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+        valuesOfContinuousStatesChanged, nextEventTimeDefined;
+    double nextEventTime;
+} fmi2EventInfo;
+typedef fmi2Status (*new_discrete_states_t)(fmi2Component, fmi2EventInfo *);
+typedef fmi2Status (*completed_t)(fmi2Component, int, int *, int *);
+typedef fmi2Status (*set_time_t)(fmi2Component, double);
+typedef fmi2Status (*set_states_t)(fmi2Component, const double *, size_t);
+typedef fmi2Status (*vector_t)(fmi2Component, double *, size_t);
 
 static unsigned long messages = 0;
 
@@ -67,10 +82,11 @@ typedef struct {
     double ordinary, out_of_range;
     fmi2ValueReference overflow_vr;
     double overflow;
+    size_t states, indicators; /* Model Exchange */
 } model_t;
 
-static const model_t GEAR = {81, 50, 6, 2.6, -1.0, 50, -1e300};   /* m1; delta13 start */
-static const model_t SPUR = {30, 20, 1, 0.05, -1.0, 5, 2.2e-308}; /* zeta; omega */
+static const model_t GEAR = {81, 50, 6, 2.6, -1.0, 50, -1e300, 25, 4};   /* m1; delta13 start */
+static const model_t SPUR = {30, 20, 1, 0.05, -1.0, 5, 2.2e-308, 3, 2}; /* zeta; omega */
 
 int main(int argc, char **argv) {
     if (argc < 4 || argc > 5) { fprintf(stderr, "usage: %s LIBRARY CYCLES GUID [GUID2]\n", argv[0]); return 2; }
@@ -93,6 +109,16 @@ int main(int argc, char **argv) {
     LOAD(state_size_t, fmi2SerializedFMUstateSize)
     LOAD(serialize_t, fmi2SerializeFMUstate)
     LOAD(deserialize_t, fmi2DeSerializeFMUstate)
+    LOAD(status_fn, fmi2EnterEventMode)
+    LOAD(new_discrete_states_t, fmi2NewDiscreteStates)
+    LOAD(status_fn, fmi2EnterContinuousTimeMode)
+    LOAD(completed_t, fmi2CompletedIntegratorStep)
+    LOAD(set_time_t, fmi2SetTime)
+    LOAD(set_states_t, fmi2SetContinuousStates)
+    LOAD(vector_t, fmi2GetContinuousStates)
+    LOAD(vector_t, fmi2GetDerivatives)
+    LOAD(vector_t, fmi2GetEventIndicators)
+    LOAD(vector_t, fmi2GetNominalsOfContinuousStates)
 
     fmi2CallbackFunctions cb = {logger, NULL, NULL, NULL, NULL};
     int models = argc - 3;
@@ -131,6 +157,48 @@ int main(int argc, char **argv) {
         EXPECT(fmi2EnterInitializationMode(fmu), 0);
         EXPECT(fmi2ExitInitializationMode(fmu), 0);
         EXPECT(fmi2DoStep(fmu, 0.0, h, 1), 0);
+        EXPECT(fmi2Terminate(fmu), 0);
+        fmi2FreeInstance(fmu);
+
+        /* Model Exchange: an importer's explicit Euler steps of a tenth of a mesh period
+         * over 2 mesh periods (only the calls matter here, not the accuracy). */
+        fmu = fmi2Instantiate("memcheck-me", 0, argv[3 + m], NULL, &cb, 0, 0);
+        if (!fmu) { fprintf(stderr, "fmi2Instantiate (Model Exchange) returned NULL (cycle %d)\n", c); return 1; }
+        EXPECT(fmi2SetupExperiment(fmu, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi2EnterInitializationMode(fmu), 0);
+        EXPECT(fmi2SetReal(fmu, &md->param, 1, &md->out_of_range), 3);
+        EXPECT(fmi2ExitInitializationMode(fmu), 0);
+        fmi2EventInfo info;
+        EXPECT(fmi2NewDiscreteStates(fmu, &info), 0);
+        EXPECT(fmi2EnterContinuousTimeMode(fmu), 0);
+        double x[25], dx[25], z[4], nominal[25];
+        int enter = 0, stop = 0;
+        EXPECT(fmi2GetNominalsOfContinuousStates(fmu, nominal, md->states), 0);
+        EXPECT(fmi2GetContinuousStates(fmu, x, md->states), 0);
+        double dt = h / 20.0;
+        t = 0.0;
+        for (int k = 0; k < 20; k++) {
+            EXPECT(fmi2GetDerivatives(fmu, dx, md->states), 0);
+            for (size_t i = 0; i < md->states; i++) x[i] += dt * dx[i];
+            t += dt;
+            EXPECT(fmi2SetTime(fmu, t), 0);
+            EXPECT(fmi2SetContinuousStates(fmu, x, md->states), 0);
+            EXPECT(fmi2GetEventIndicators(fmu, z, md->indicators), 0);
+            EXPECT(fmi2CompletedIntegratorStep(fmu, 1, &enter, &stop), 0);
+        }
+        double keep = x[0];
+        x[0] = 0.0 / 0.0; /* NaN: refused, nothing changes */
+        EXPECT(fmi2SetContinuousStates(fmu, x, md->states), 3);
+        x[0] = keep;
+        EXPECT(fmi2GetDerivatives(fmu, dx, md->states - 1), 3);
+        EXPECT(fmi2EnterEventMode(fmu), 0);
+        EXPECT(fmi2NewDiscreteStates(fmu, &info), 0);
+        fmi2FMUstate me_state = NULL;
+        EXPECT(fmi2GetFMUstate(fmu, &me_state), 0);
+        EXPECT(fmi2EnterContinuousTimeMode(fmu), 0);
+        EXPECT(fmi2SetFMUstate(fmu, me_state), 0);
+        EXPECT(fmi2FreeFMUstate(fmu, &me_state), 0);
+        EXPECT(fmi2DoStep(fmu, t, h, 1), 3); /* a Co-Simulation function: illegal */
         EXPECT(fmi2Terminate(fmu), 0);
         fmi2FreeInstance(fmu);
       }

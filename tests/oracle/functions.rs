@@ -1,5 +1,6 @@
-//! The functions of the FMI 2.0 Co-Simulation interface: the common ones (§2.1) and those
-//! of Co-Simulation (§4.2), in the order of the standard's header `fmi2Functions.h`.
+//! The functions of the FMI 2.0 interfaces: the common ones (§2.1), those of Co-Simulation
+//! (§4.2) and those of Model Exchange (§3.2), in the order of the standard's header
+//! `fmi2Functions.h` (Co-Simulation's, then Model Exchange's).
 
 /// Declares [`Function`] with its list of all variants and their C names from one list.
 macro_rules! functions {
@@ -63,6 +64,16 @@ functions! {
     GetIntegerStatus,
     GetBooleanStatus,
     GetStringStatus,
+    EnterEventMode,
+    NewDiscreteStates,
+    EnterContinuousTimeMode,
+    CompletedIntegratorStep,
+    SetTime,
+    SetContinuousStates,
+    GetEventIndicators,
+    GetContinuousStates,
+    GetDerivatives,
+    GetNominalsOfContinuousStates,
 }
 
 impl Function {
@@ -74,6 +85,33 @@ impl Function {
     /// The function of a C name (`"fmi2DoStep"`), if it is one of the interface.
     pub fn from_name(name: &str) -> Option<Function> {
         Self::ALL.into_iter().find(|f| f.name() == name)
+    }
+
+    /// The functions of Co-Simulation (and the common ones): those before the first of
+    /// Model Exchange.
+    pub fn co_simulation() -> impl Iterator<Item = Function> {
+        Self::ALL.into_iter().filter(|f| !f.model_exchange_only())
+    }
+
+    /// Whether the function is one of Model Exchange only (§3.2.2).
+    pub const fn model_exchange_only(self) -> bool {
+        (self as usize) >= (Function::EnterEventMode as usize)
+    }
+
+    /// Whether the function is one of Co-Simulation only (§4.2).
+    pub const fn co_simulation_only(self) -> bool {
+        matches!(
+            self,
+            Function::SetRealInputDerivatives
+                | Function::GetRealOutputDerivatives
+                | Function::DoStep
+                | Function::CancelStep
+                | Function::GetStatus
+                | Function::GetRealStatus
+                | Function::GetIntegerStatus
+                | Function::GetBooleanStatus
+                | Function::GetStringStatus
+        )
     }
 
     /// Whether the function acts on an instance (`fmi2Component` argument): all but the

@@ -1,13 +1,16 @@
-//! The states of an FMI 2.0 Co-Simulation slave, which function may be called in which of
-//! them, and which state follows a call (FMI 2.0.4 §4.2.4, the state diagram and the table
-//! of allowed calls below it; §2.1.3 for fmi2Error and fmi2Fatal).
+//! The states of an FMI 2.0 Co-Simulation slave and of a Model Exchange model, which function
+//! may be called in which of them, and which state follows a call (FMI 2.0.4 §4.2.4 and
+//! §3.2.3, the state diagrams and the tables of allowed calls below them; §2.1.3 for
+//! fmi2Error and fmi2Fatal).
 
 use super::Function;
 
 /// Declares [`State`] and its list of all variants from one list.
 macro_rules! states {
     ($($(#[$doc:meta])* $s:ident,)*) => {
-        /// A state of the Co-Simulation slave (FMI 2.0.4 §4.2.4).
+        /// A state of the Co-Simulation slave (FMI 2.0.4 §4.2.4) or of the Model Exchange
+        /// model (§3.2.3): the shared ones, then those of Co-Simulation, then the two of
+        /// Model Exchange.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
         pub enum State {
             $($(#[$doc])* $s,)*
@@ -41,12 +44,27 @@ states! {
     Error,
     /// A function returned fmi2Fatal: only the inquiries remain.
     Fatal,
+    /// Model Exchange: after `fmi2ExitInitializationMode` and `fmi2EnterEventMode`; the
+    /// discrete-time equations are active.
+    EventMode,
+    /// Model Exchange: after `fmi2EnterContinuousTimeMode`; the importer integrates.
+    ContinuousTimeMode,
+}
+
+/// The interface an instance was instantiated for (`fmuType` of `fmi2Instantiate`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Interface {
+    /// `fmi2CoSimulation` (§4).
+    CoSimulation,
+    /// `fmi2ModelExchange` (§3).
+    ModelExchange,
 }
 
 impl State {
-    /// Whether the variables may be read (`fmi2GetReal` and its kin are allowed).
+    /// Whether the variables may be read (`fmi2GetReal` and its kin are allowed; the
+    /// states both interfaces share allow it in both or in neither).
     pub fn readable(self) -> bool {
-        allowed(Function::GetReal, self)
+        allowed(Function::GetReal, self) || me_states_of(Function::GetReal).contains(&self)
     }
 }
 
@@ -107,12 +125,101 @@ pub fn states_of(f: Function) -> &'static [State] {
         GetStatus | GetRealStatus | GetIntegerStatus | GetBooleanStatus | GetStringStatus => {
             STEP_STATUS
         }
+        // Functions of Model Exchange only: no state of a slave allows them.
+        EnterEventMode
+        | NewDiscreteStates
+        | EnterContinuousTimeMode
+        | CompletedIntegratorStep
+        | SetTime
+        | SetContinuousStates
+        | GetEventIndicators
+        | GetContinuousStates
+        | GetDerivatives
+        | GetNominalsOfContinuousStates => &[],
     }
 }
 
-/// Whether `f` may be called in state `s` (FMI 2.0.4 §4.2.4).
+/// The states in which `f` may be called on a Model Exchange model: the rows of the table
+/// of FMI 2.0.4 §3.2.3 (columns Instantiated, Initialization Mode, Continuous-Time Mode,
+/// Event Mode, Terminated, Error, Fatal).
+pub fn me_states_of(f: Function) -> &'static [State] {
+    use Function::*;
+    use State::*;
+    // An instance exists and is not fatally broken; the variables have values.
+    const LIVE: &[State] = &[
+        Instantiated,
+        InitializationMode,
+        ContinuousTimeMode,
+        EventMode,
+        Terminated,
+        Error,
+    ];
+    const VALUED: &[State] = &[
+        InitializationMode,
+        ContinuousTimeMode,
+        EventMode,
+        Terminated,
+        Error,
+    ];
+    const MODES: &[State] = &[ContinuousTimeMode, EventMode];
+    match f {
+        GetTypesPlatform | GetVersion => &State::ALL,
+        Instantiate => &[StartAndEnd],
+        SetDebugLogging | FreeInstance | Reset => LIVE,
+        GetFMUstate
+        | SetFMUstate
+        | FreeFMUstate
+        | SerializedFMUstateSize
+        | SerializeFMUstate
+        | DeSerializeFMUstate => LIVE,
+        SetupExperiment | EnterInitializationMode => &[Instantiated],
+        ExitInitializationMode => &[InitializationMode],
+        Terminate => MODES,
+        GetReal | GetInteger | GetBoolean | GetString | GetDirectionalDerivative => VALUED,
+        // Real: continuous inputs also in Continuous-Time Mode; the others in Event Mode.
+        SetReal => &[
+            Instantiated,
+            InitializationMode,
+            ContinuousTimeMode,
+            EventMode,
+        ],
+        SetInteger | SetBoolean | SetString => &[Instantiated, InitializationMode, EventMode],
+        EnterEventMode | SetTime => MODES,
+        NewDiscreteStates | EnterContinuousTimeMode => &[EventMode],
+        CompletedIntegratorStep | SetContinuousStates => &[ContinuousTimeMode],
+        GetEventIndicators | GetContinuousStates => VALUED,
+        GetDerivatives => &[ContinuousTimeMode, EventMode, Terminated, Error],
+        GetNominalsOfContinuousStates => &[
+            Instantiated,
+            ContinuousTimeMode,
+            EventMode,
+            Terminated,
+            Error,
+        ],
+        // Functions of Co-Simulation only.
+        SetRealInputDerivatives
+        | GetRealOutputDerivatives
+        | DoStep
+        | CancelStep
+        | GetStatus
+        | GetRealStatus
+        | GetIntegerStatus
+        | GetBooleanStatus
+        | GetStringStatus => &[],
+    }
+}
+
+/// Whether `f` may be called in state `s` of a Co-Simulation slave (FMI 2.0.4 §4.2.4).
 pub fn allowed(f: Function, s: State) -> bool {
     states_of(f).contains(&s)
+}
+
+/// Whether `f` may be called in state `s` of an instance of `interface`.
+pub fn allowed_in(interface: Interface, f: Function, s: State) -> bool {
+    match interface {
+        Interface::CoSimulation => allowed(f, s),
+        Interface::ModelExchange => me_states_of(f).contains(&s),
+    }
 }
 
 /// The status a function returned (FMI 2.0.4 §2.1.3), as the state machine sees it.
@@ -188,4 +295,19 @@ pub fn after(f: Function, s: State, status: Status) -> Next {
         CancelStep => StepCanceled,
         _ => s,
     })
+}
+
+/// [`after`] for an instance of `interface`: in Model Exchange (§3.2.3)
+/// `fmi2ExitInitializationMode` and `fmi2EnterEventMode` lead to Event Mode and
+/// `fmi2EnterContinuousTimeMode` to Continuous-Time Mode; the other edges are shared.
+pub fn after_in(interface: Interface, f: Function, s: State, status: Status) -> Next {
+    use Function::*;
+    if interface == Interface::CoSimulation || matches!(status, Status::Error | Status::Fatal) {
+        return after(f, s, status);
+    }
+    match f {
+        ExitInitializationMode | EnterEventMode => Next::To(State::EventMode),
+        EnterContinuousTimeMode => Next::To(State::ContinuousTimeMode),
+        _ => after(f, s, status),
+    }
 }

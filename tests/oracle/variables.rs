@@ -83,6 +83,8 @@ impl Attributes {
 /// - Instantiated: variability other than constant with initial `exact` or `approx`;
 /// - InitializationMode: variability other than constant with initial `exact`, and inputs;
 /// - StepComplete: inputs and tunable parameters;
+/// - Event Mode (Model Exchange, §3.2.3): inputs and tunable parameters;
+/// - Continuous-Time Mode (§3.2.3): continuous inputs;
 /// - no other state allows `fmi2Set*` at all.
 pub fn settable(a: Attributes, s: State) -> bool {
     let not_constant = a.variability != Variability::Constant;
@@ -94,9 +96,12 @@ pub fn settable(a: Attributes, s: State) -> bool {
         State::InitializationMode => {
             (not_constant && initial == Some(Initial::Exact)) || a.causality == Causality::Input
         }
-        State::StepComplete => {
+        State::StepComplete | State::EventMode => {
             a.causality == Causality::Input
                 || (a.causality == Causality::Parameter && a.variability == Variability::Tunable)
+        }
+        State::ContinuousTimeMode => {
+            a.causality == Causality::Input && a.variability == Variability::Continuous
         }
         _ => false,
     }

@@ -144,7 +144,8 @@ def test_co_simulation_capabilities(fmu):
     md = fmu.model_description
     cs = md.coSimulation
     assert md.fmiVersion == "2.0"
-    assert md.modelExchange is None
+    # Model Exchange is declared too, from the same binary (tests/python/test_model_exchange.py).
+    assert md.modelExchange.modelIdentifier == cs.modelIdentifier
     assert cs.modelIdentifier == "CombiningGear"
     assert cs.canHandleVariableCommunicationStepSize
     assert cs.canGetAndSetFMUstate

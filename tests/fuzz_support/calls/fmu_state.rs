@@ -61,6 +61,7 @@ impl Fuzzer<'_> {
             let saved = Saved {
                 ptr: slot,
                 model: self.insts[i].model,
+                me: self.insts[i].me,
                 f: self.insts[i].f,
                 bytes,
                 values: Some(before.values.clone()),
@@ -94,7 +95,8 @@ impl Fuzzer<'_> {
         let k = (!self.handles.is_empty() && self.chance(94))
             .then(|| self.below(self.handles.len() as u64) as usize);
         let p = k.map_or(null_mut(), |k| self.handles[k].ptr);
-        let same_model = k.is_some_and(|k| self.handles[k].model == m);
+        let me = self.insts[i].me;
+        let same_model = k.is_some_and(|k| self.handles[k].model == m && self.handles[k].me == me);
         let want = if same_model { OK } else { ERROR };
         let desc = format!(
             "({})",
@@ -241,7 +243,8 @@ impl Fuzzer<'_> {
     /// `fmi2DeSerializeFMUstate` of a state chosen by [`Fuzzer::some_state_bytes`].
     pub(crate) fn fuzz_deserialize(&mut self, i: usize) {
         let m = self.insts[i].model;
-        let (bytes, mut want, forged, what) = self.some_state_bytes(m);
+        let me = self.insts[i].me;
+        let (bytes, mut want, forged, what) = self.some_state_bytes(m, me);
         self.stats.states_tried += 1;
         if forged {
             self.stats.forged_tried += 1;
@@ -307,6 +310,7 @@ impl Fuzzer<'_> {
             let saved = Saved {
                 ptr: slot,
                 model: m,
+                me,
                 f,
                 bytes,
                 values,
@@ -416,6 +420,7 @@ impl Fuzzer<'_> {
         self.handles.push(Saved {
             ptr: slot,
             model: m,
+            me: self.insts[i].me,
             f,
             bytes,
             values: None,

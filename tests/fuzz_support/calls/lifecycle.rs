@@ -117,8 +117,11 @@ impl Fuzzer<'_> {
                 logging_on,
             )
         };
-        let ok =
-            !cb_ptr.is_null() && valid_name && fmu_type == fmi2CoSimulation && guid_model.is_some();
+        let me = fmu_type == fmi2ModelExchange;
+        let ok = !cb_ptr.is_null()
+            && valid_name
+            && (fmu_type == fmi2CoSimulation || me)
+            && guid_model.is_some();
         self.end(
             F::Instantiate,
             t0,
@@ -169,6 +172,7 @@ impl Fuzzer<'_> {
         self.insts.push(Inst {
             c,
             model,
+            me,
             name: logger_name,
             log,
             logger: has_logger,
@@ -178,7 +182,7 @@ impl Fuzzer<'_> {
         });
         let i = self.insts.len() - 1;
         let s = self.snapshot(i);
-        if s.bytes != self.models[model].fresh {
+        if s.bytes != self.models[model].fresh_of(me) {
             self.fail("a new instance is not in the state of every new instance");
         }
         self.finish(i, s);
@@ -295,6 +299,31 @@ impl Fuzzer<'_> {
                     Some((api.get_boolean_status)(c, 3, buf.as_mut_ptr().cast()))
                 }
                 F::GetStringStatus => Some((api.get_string_status)(c, 0, buf.as_mut_ptr().cast())),
+                F::EnterEventMode => Some((api.enter_event_mode)(c)),
+                F::NewDiscreteStates => Some((api.new_discrete_states)(c, buf.as_mut_ptr().cast())),
+                F::EnterContinuousTimeMode => Some((api.enter_continuous_time_mode)(c)),
+                F::CompletedIntegratorStep => Some((api.completed_integrator_step)(
+                    c,
+                    fmi2False,
+                    buf.as_mut_ptr().cast(),
+                    buf.as_mut_ptr().add(8).cast(),
+                )),
+                F::SetTime => Some((api.set_time)(c, 0.0)),
+                F::SetContinuousStates => {
+                    Some((api.set_continuous_states)(c, buf.as_ptr().cast(), 1))
+                }
+                F::GetEventIndicators => {
+                    Some((api.get_event_indicators)(c, buf.as_mut_ptr().cast(), 1))
+                }
+                F::GetContinuousStates => {
+                    Some((api.get_continuous_states)(c, buf.as_mut_ptr().cast(), 1))
+                }
+                F::GetDerivatives => Some((api.get_derivatives)(c, buf.as_mut_ptr().cast(), 1)),
+                F::GetNominalsOfContinuousStates => Some((api.get_nominals_of_continuous_states)(
+                    c,
+                    buf.as_mut_ptr().cast(),
+                    1,
+                )),
                 F::GetTypesPlatform | F::GetVersion | F::Instantiate => None,
             }
         };
@@ -413,7 +442,7 @@ impl Fuzzer<'_> {
         };
         let valid =
             start.is_finite() && (stop_defined == fmi2False || (stop.is_finite() && stop >= start));
-        let want = if legal(F::SetupExperiment, st) && valid {
+        let want = if legal(F::SetupExperiment, self.insts[i].me, st) && valid {
             OK
         } else {
             ERROR
@@ -441,7 +470,7 @@ impl Fuzzer<'_> {
 
     pub(crate) fn fuzz_transition(&mut self, f: F, i: usize) {
         let st = self.insts[i].f.st;
-        let allowed = legal(f, st);
+        let allowed = legal(f, self.insts[i].me, st);
         let mut want = if allowed { OK } else { ERROR };
         if f == F::CancelStep {
             want = ERROR;
@@ -483,7 +512,7 @@ impl Fuzzer<'_> {
         });
         if s == OK {
             let inst = &mut self.insts[i];
-            inst.f.st = state_after(f, st, oracle::Status::Ok);
+            inst.f.st = state_after(f, inst.me, st, oracle::Status::Ok);
             match f {
                 F::ExitInitializationMode => {
                     inst.f.time = inst.f.start;
@@ -494,7 +523,7 @@ impl Fuzzer<'_> {
                         st: inst.f.st,
                         ..Fields::FRESH
                     };
-                    if after.bytes != self.models[inst.model].fresh {
+                    if after.bytes != self.models[inst.model].fresh_of(inst.me) {
                         self.fail("fmi2Reset does not give the state of a new instance");
                     }
                 }

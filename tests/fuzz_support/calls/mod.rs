@@ -5,5 +5,6 @@
 
 mod fmu_state;
 mod lifecycle;
+mod model_exchange;
 mod step;
 mod values;

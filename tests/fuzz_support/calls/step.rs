@@ -136,7 +136,7 @@ impl Fuzzer<'_> {
         // h > 0 and finite, the communication point where the last step ended (to 1e-9 of
         // the larger of |t| and h), the end not past the stop time (to 1e-9 likewise),
         // then the substep limit of 2.5e8 per call.
-        let allowed = legal(F::DoStep, st);
+        let allowed = legal(F::DoStep, self.insts[i].me, st);
         let tol = 1e-9 * f.time.abs().max(h).max(f64::MIN_POSITIVE);
         let end = cp + h;
         let args_ok = h.is_finite()
@@ -190,7 +190,7 @@ impl Fuzzer<'_> {
             self.stats.steps_ok += 1;
             self.stats.periods += h / period;
             let inst = &mut self.insts[i];
-            inst.f.st = state_after(F::DoStep, st, oracle::Status::Ok);
+            inst.f.st = state_after(F::DoStep, inst.me, st, oracle::Status::Ok);
             inst.f.time = end;
             inst.f.last = end;
         } else {
@@ -214,7 +214,8 @@ impl Fuzzer<'_> {
                 if !why && self.insts[i].logger && enabled & ERR_BIT != 0 {
                     self.fail(format!("a failed step logged no reason: {log:?}"));
                 }
-                self.insts[i].f.st = state_after(F::DoStep, st, oracle::Status::Error);
+                self.insts[i].f.st =
+                    state_after(F::DoStep, self.insts[i].me, st, oracle::Status::Error);
             } else {
                 self.stats.steps_refused += 1;
                 if before != after {
@@ -245,7 +246,7 @@ impl Fuzzer<'_> {
             buf.as_mut_ptr()
         };
         let valid_kind = (0..4).contains(&kind);
-        let want = if !legal(f, st) || !valid_kind {
+        let want = if !legal(f, self.insts[i].me, st) || !valid_kind {
             ERROR
         } else {
             match f {

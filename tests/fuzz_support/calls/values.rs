@@ -31,7 +31,7 @@ impl Fuzzer<'_> {
         let known = vrs
             .iter()
             .all(|&vr| info.variable(vr).is_some_and(|v| v.ty == ty));
-        let want = if legal(f, st) && !vnull && !onull && known {
+        let want = if legal(f, self.insts[i].me, st) && !vnull && !onull && known {
             OK
         } else {
             ERROR
@@ -97,7 +97,11 @@ impl Fuzzer<'_> {
         let (vp, vnull) = self.some_ptr(vrs.as_ptr(), n);
         let (sp, snull) = self.some_ptr(strings.as_mut_ptr().cast_const(), n);
         // This FMU has no String variables: only an empty call succeeds.
-        let want = if legal(f, st) && n == 0 { OK } else { ERROR };
+        let want = if legal(f, self.insts[i].me, st) && n == 0 {
+            OK
+        } else {
+            ERROR
+        };
         let desc = format!(
             "(vr={vrs:?}{}{})",
             if vnull { " vr=NULL" } else { "" },
@@ -130,11 +134,11 @@ impl Fuzzer<'_> {
         let lyapunov_excluded = m == 0
             && ty == VarType::Integer
             && !matches!(st, State::Instantiated | State::InitializationMode)
-            && legal(f, st)
+            && legal(f, self.insts[i].me, st)
             && self.read_bool(i, "energy_balance");
         let mut reals = Vec::with_capacity(n);
         let mut ints = Vec::with_capacity(n);
-        let mut valid = legal(f, st);
+        let mut valid = legal(f, self.insts[i].me, st);
         for &vr in &vrs {
             let v = info.variable(vr);
             match ty {
@@ -169,7 +173,7 @@ impl Fuzzer<'_> {
         // overrides is not set for all members during the run. The reference leaves these
         // judgements to the FMU (a refusal must still change nothing).
         let running = !matches!(st, State::Instantiated | State::InitializationMode);
-        let slots: Vec<i32> = if m == 0 && running && legal(f, st) {
+        let slots: Vec<i32> = if m == 0 && running && legal(f, self.insts[i].me, st) {
             (1..=4)
                 .map(|j| self.read_int(i, &format!("member_vr[{j}]")))
                 .collect()
@@ -182,9 +186,21 @@ impl Fuzzer<'_> {
                     .is_some_and(|v| v.name.starts_with("member_"))
                     || slots.iter().any(|&s| s != 0 && s as u32 == vr)
             });
+        // Model Exchange refuses the settings that need the FMU's own stepper (the Lyapunov
+        // and energy companions, the recorder, ensembles) unless they keep their defaults;
+        // the reference leaves the judgement to the FMU (a refusal must still change nothing).
+        let me_judged = self.insts[i].me
+            && vrs.iter().any(|&vr| {
+                info.variable(vr).is_some_and(|v| {
+                    matches!(
+                        v.name,
+                        "lyapunov" | "energy_balance" | "record_poincare" | "ensemble_size"
+                    ) || v.name.starts_with("member_vr")
+                })
+            });
         let want = if !valid {
             Expect::Is(ERROR)
-        } else if ensemble_judged {
+        } else if ensemble_judged || me_judged {
             Expect::OkOrError
         } else if n == 0 {
             Expect::Is(OK)
