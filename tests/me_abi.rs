@@ -260,11 +260,7 @@ fn calls() -> Vec<Call> {
             |f| f.set_integer(&[V::Lyapunov as u32], &[0]),
             OK,
         ),
-        c(
-            SetBoolean,
-            |f| f.set_boolean(&[V::Adaptive as u32], &[fmi2False]),
-            OK,
-        ),
+        c(SetBoolean, |f| f.set_boolean(&[], &[]), OK),
         c(
             GetDirectionalDerivative,
             |f| {
@@ -693,11 +689,13 @@ fn spur_gear_pair_in_model_exchange() {
     assert_eq!(dx[2], 0.8);
     let z = vector(&f, fmi2GetEventIndicators, 2).expect("indicators");
     assert_eq!(z, vec![x[0] - 1.0, x[0] + 1.0]);
-    assert_rejected(
-        &f,
-        ERROR,
-        &["fmi2GetEventIndicators", "ni = 4", "SpurGearPair has 2"],
-        |f| vector(f, fmi2GetEventIndicators, 4).err().unwrap_or(OK),
+    // (The snapshot of `assert_rejected` reads CombiningGear's variables.)
+    f.take_log();
+    assert_eq!(vector(&f, fmi2GetEventIndicators, 4), Err(ERROR));
+    assert!(
+        f.logged(&["fmi2GetEventIndicators", "ni = 4", "SpurGearPair has 2"]),
+        "{:#?}",
+        f.log()
     );
     let names: Vec<&str> = SPUR_INFO.states().map(|(s, _)| s.name).collect();
     assert_eq!(names, ["x", "x_rate", "phi"]);

@@ -136,7 +136,7 @@ impl Fuzzer<'_> {
                 } else {
                     self.pick(&[0, 1, right + 1, right.saturating_sub(1)])
                 };
-                let mut out = vec![SENTINEL; n.max(1)];
+                let out = vec![SENTINEL; n.max(1)];
                 let (p, null) = self.some_ptr(out.as_ptr(), n);
                 let want = if allowed && n == right && !null {
                     OK
