@@ -324,6 +324,35 @@ th{background:#f2f2f2}td.n{font-family:ui-monospace,monospace;white-space:nowrap
 code,.eq{font-family:ui-monospace,monospace}.eq{display:block;margin:.4rem 0 .4rem 1.5rem;\
 white-space:pre-wrap}h2{margin-top:2rem;border-bottom:1px solid #ddd}";
 
+/// The Model Exchange section of the documentation: the state vector and the event
+/// indicators, from the table.
+fn model_exchange_section(h: &mut String, info: &ModelInfo) {
+    let _ = write!(
+        h,
+        "<h2 id=\"model-exchange\">Model Exchange</h2>\n<p>Instantiated with \
+         <code>fmi2ModelExchange</code>, the importer's solver integrates the continuous states \
+         below (in the order of <code>fmi2GetContinuousStates</code>) and locates the event \
+         indicators' zeros, the backlash boundaries. The Lyapunov and energy companions, the \
+         Poincar&eacute; recorder and ensembles need the FMU's own stepper and are refused in \
+         Model Exchange; the step settings have no effect there.</p>\n<table>\n\
+         <tr><th>#</th><th>state</th><th>derivative</th><th>unit of the state</th></tr>\n"
+    );
+    for (k, (state, der)) in info.states().enumerate() {
+        let _ = writeln!(
+            h,
+            "<tr><td>{k}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td></tr>",
+            esc(state.name),
+            esc(der.name),
+            unit_text(state),
+        );
+    }
+    h.push_str("</table>\n<table>\n<tr><th>#</th><th>event indicator</th></tr>\n");
+    for (k, e) in info.event_indicators.iter().enumerate() {
+        let _ = writeln!(h, "<tr><td>{k}</td><td>{}</td></tr>", esc(e));
+    }
+    h.push_str("</table>\n");
+}
+
 /// The self-contained `documentation/index.html` of one model: what it is, the equations
 /// in brief (where written for the model), the variables and the units.
 fn documentation(info: &ModelInfo) -> String {
@@ -332,9 +361,9 @@ fn documentation(info: &ModelInfo) -> String {
     let _ = write!(
         h,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
-         <title>{id} — FMI 2.0 Co-Simulation FMU</title>\n<style>{STYLE}</style>\n</head>\n<body>\n\
+         <title>{id} — FMI 2.0 {interfaces} FMU</title>\n<style>{STYLE}</style>\n</head>\n<body>\n\
          <h1>{id}</h1>\n<p>{desc}.</p>\n<table>\n\
-         <tr><th>Standard</th><td>FMI 2.0, Co-Simulation, binary <code>binaries/linux64/{id}.so</code></td></tr>\n\
+         <tr><th>Standard</th><td>FMI 2.0, {interfaces}, binary <code>binaries/linux64/{id}.so</code></td></tr>\n\
          <tr><th>GUID</th><td><code>{guid}</code></td></tr>\n\
          <tr><th>Default experiment</th><td>start {start} s, stop {stop} s, communication step {step} s</td></tr>\n\
          <tr><th>Variables</th><td>{n} (see <a href=\"#variables\">the table</a>)</td></tr>\n\
@@ -346,6 +375,11 @@ fn documentation(info: &ModelInfo) -> String {
         stop = num(stop),
         step = num(step),
         n = info.variables.len(),
+        interfaces = if info.provides_model_exchange() {
+            "Co-Simulation and Model Exchange"
+        } else {
+            "Co-Simulation"
+        },
     );
     h.push_str(
         "<p>The model, its equations, parameters, conventions, numerical method and differences \
@@ -353,6 +387,10 @@ fn documentation(info: &ModelInfo) -> String {
     );
     if let Some(equations) = by_identifier(info.identifier).and_then(|m| m.equations) {
         h.push_str(equations);
+    }
+
+    if info.provides_model_exchange() {
+        model_exchange_section(&mut h, info);
     }
 
     let (outputs, initial_unknowns) = structure_indices(info.variables);
