@@ -419,9 +419,9 @@ fn the_state_vector_is_the_tables_and_the_derivatives_are_its_rates() {
     }
     // Positions have their rates (in 1/s) as derivatives: der(delta13) = omega_n delta13_rate.
     let wn = f.real(V::OmegaN);
-    for k in 0..11 {
+    for (k, (d, rate)) in dx[..11].iter().zip(&x[11..22]).enumerate() {
         assert!(
-            (dx[k] - wn * x[11 + k]).abs() <= 1e-12 * wn * x[11 + k].abs().max(1e-300),
+            (d - wn * rate).abs() <= 1e-12 * wn * rate.abs().max(1e-300),
             "{k}"
         );
     }
@@ -520,13 +520,8 @@ fn a_simple_importer_integrates_what_cosimulation_steps() {
         cs.real(V::Delta23Rate),
     ];
     let got = [y[9], y[20], y[10], y[21]];
-    for k in 0..4 {
-        assert!(
-            (got[k] - want[k]).abs() < 1e-7,
-            "{k}: {} vs {}",
-            got[k],
-            want[k]
-        );
+    for (k, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((g - w).abs() < 1e-7, "{k}: {g} vs {w}");
     }
     // From rest the meshes come into contact at least once each period.
     assert!(events >= 10, "{events} events");

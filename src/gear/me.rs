@@ -66,7 +66,7 @@ impl ModelExchange for GearSlave {
             return Err(format!("x[{i}] ({name}) = {} is not finite", y[i]));
         }
         let p = self.model.snapshot(&y);
-        let outputs = p
+        let mut outputs = p
             .force
             .iter()
             .chain(&p.w)
@@ -76,8 +76,7 @@ impl ModelExchange for GearSlave {
         let mut f = [0.0; NY];
         self.model.rhs(&y, &mut f);
         let wn = self.model.derived.omega_n;
-        let finite =
-            outputs.clone().all(|v| v.is_finite()) && f.iter().all(|v| (wn * v).is_finite());
+        let finite = outputs.all(|v| v.is_finite()) && f.iter().all(|v| (wn * v).is_finite());
         if finite {
             Ok(())
         } else {

@@ -27,12 +27,12 @@ pub struct EventInfo {
 
 impl Instance {
     fn me_model(&self) -> FmuResult<&dyn ModelExchange> {
-        self.slave
-            .model_exchange()
-            .ok_or(FmuError::Argument(format!(
+        self.slave.model_exchange().ok_or_else(|| {
+            FmuError::Argument(format!(
                 "{} provides no Model Exchange",
                 self.info().identifier
-            )))
+            ))
+        })
     }
 
     /// Number of continuous states of the model.
