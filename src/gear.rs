@@ -2,6 +2,7 @@
 //! variable table [`GEAR_VARIABLES`].
 #![forbid(unsafe_code)]
 
+mod me;
 mod members;
 
 use crate::engine::{advance_block, Dynamics, Engine, Numerics, RECORDER_CAPACITY, SAMPLE_WIDTH};
@@ -14,8 +15,8 @@ use crate::model_table;
 use crate::slave::{Codec, Reader, Slave, SlaveError, Writer};
 use crate::solver::{Integrator, SolverError, SolverSettings};
 use crate::variables::{
-    bool_param, calc_param, int_output, int_param, real_input, real_output, real_param, shown_in,
-    ModelInfo, Range, Value, VarType,
+    bool_param, calc_param, derivative, int_output, int_param, real_input, real_output, real_param,
+    shown_in, ModelInfo, Range, Value, VarType,
     Variability::{Fixed, Tunable},
     Variable,
 };
@@ -169,7 +170,7 @@ model_table! {
         Theta3 = real_output("theta3", None, Some("rad"), "Rotation angle of the gear"),
             get |s| s.engine.z[state::THETA3];
         Phase = real_output("phase", None, Some("rad"), "Mesh phase phi, in [0, 2 pi); the mesh phases are phi + psi_k"),
-            get |s| s.engine.z[state::PHI];
+            get |s| crate::model::wrap_tau(s.engine.z[state::PHI]);
         #[checked] X1 = real_output("x1", None, Some("m"), "Bearing translation x of pinion 1"),
             snap |p| p.translations[0];
         #[checked] Y1 = real_output("y1", None, Some("m"), "Bearing translation y of pinion 1"),
@@ -277,6 +278,70 @@ model_table! {
         State22 = real_output("state[22]", Some(0.0), None, "Oscillatory state 22: d(delta23)/d(tau) (the same value as delta23_rate; setting either sets both); its start value may be set before initialization"),
             get |s| s.engine.z[21], field |s| s.start[21];
     }
+    // Model Exchange: the continuous states that are not variables above (the state vector
+    // is the engine's: X (state[1..9]), delta13, delta23, the rates of X (state[12..20]),
+    // delta13_rate, delta23_rate, theta3, theta3_rate, phi) and the derivative of every state,
+    // in the order of the state vector.
+    @ 300 {
+        Theta3Rate = real_output("theta3_rate", None, Some("rad"), "Continuous state d(theta3)/d(tau) = w3/omega_n"),
+            get |s| s.engine.z[state::THETA3_RATE];
+        Phi = real_output("phi", None, Some("rad"), "Continuous state: the mesh phase phi; in Co-Simulation kept in [0, 2 pi) (= phase), in Model Exchange integrated by the importer without wrapping (phase is phi mod 2 pi)"),
+            get |s| s.engine.z[state::PHI];
+    }
+    @ 330 {
+        DerXX1 = derivative("der(state[1])", GearVar::State1 as u32, Some("1/s"), "Time derivative of state[1]"),
+            get |s| s.derivative(state::X);
+        DerXY1 = derivative("der(state[2])", GearVar::State2 as u32, Some("1/s"), "Time derivative of state[2]"),
+            get |s| s.derivative(state::X + 1);
+        DerXZb1 = derivative("der(state[3])", GearVar::State3 as u32, Some("1/s"), "Time derivative of state[3]"),
+            get |s| s.derivative(state::X + 2);
+        DerXX2 = derivative("der(state[4])", GearVar::State4 as u32, Some("1/s"), "Time derivative of state[4]"),
+            get |s| s.derivative(state::X + 3);
+        DerXY2 = derivative("der(state[5])", GearVar::State5 as u32, Some("1/s"), "Time derivative of state[5]"),
+            get |s| s.derivative(state::X + 4);
+        DerXZb2 = derivative("der(state[6])", GearVar::State6 as u32, Some("1/s"), "Time derivative of state[6]"),
+            get |s| s.derivative(state::X + 5);
+        DerXX3 = derivative("der(state[7])", GearVar::State7 as u32, Some("1/s"), "Time derivative of state[7]"),
+            get |s| s.derivative(state::X + 6);
+        DerXY3 = derivative("der(state[8])", GearVar::State8 as u32, Some("1/s"), "Time derivative of state[8]"),
+            get |s| s.derivative(state::X + 7);
+        DerXZb3 = derivative("der(state[9])", GearVar::State9 as u32, Some("1/s"), "Time derivative of state[9]"),
+            get |s| s.derivative(state::X + 8);
+        DerDelta13 = derivative("der(delta13)", GearVar::Delta13 as u32, Some("1/s"), "Time derivative of delta13 (omega_n delta13_rate)"),
+            get |s| s.derivative(state::D13);
+        DerDelta23 = derivative("der(delta23)", GearVar::Delta23 as u32, Some("1/s"), "Time derivative of delta23 (omega_n delta23_rate)"),
+            get |s| s.derivative(state::D23);
+        DerXX1Rate = derivative("der(state[12])", GearVar::State12 as u32, Some("1/s"), "Time derivative of state[12]"),
+            get |s| s.derivative(state::X_RATE);
+        DerXY1Rate = derivative("der(state[13])", GearVar::State13 as u32, Some("1/s"), "Time derivative of state[13]"),
+            get |s| s.derivative(state::X_RATE + 1);
+        DerXZb1Rate = derivative("der(state[14])", GearVar::State14 as u32, Some("1/s"), "Time derivative of state[14]"),
+            get |s| s.derivative(state::X_RATE + 2);
+        DerXX2Rate = derivative("der(state[15])", GearVar::State15 as u32, Some("1/s"), "Time derivative of state[15]"),
+            get |s| s.derivative(state::X_RATE + 3);
+        DerXY2Rate = derivative("der(state[16])", GearVar::State16 as u32, Some("1/s"), "Time derivative of state[16]"),
+            get |s| s.derivative(state::X_RATE + 4);
+        DerXZb2Rate = derivative("der(state[17])", GearVar::State17 as u32, Some("1/s"), "Time derivative of state[17]"),
+            get |s| s.derivative(state::X_RATE + 5);
+        DerXX3Rate = derivative("der(state[18])", GearVar::State18 as u32, Some("1/s"), "Time derivative of state[18]"),
+            get |s| s.derivative(state::X_RATE + 6);
+        DerXY3Rate = derivative("der(state[19])", GearVar::State19 as u32, Some("1/s"), "Time derivative of state[19]"),
+            get |s| s.derivative(state::X_RATE + 7);
+        DerXZb3Rate = derivative("der(state[20])", GearVar::State20 as u32, Some("1/s"), "Time derivative of state[20]"),
+            get |s| s.derivative(state::X_RATE + 8);
+        DerDelta13Rate = derivative("der(delta13_rate)", GearVar::Delta13Rate as u32, Some("1/s"), "Time derivative of delta13_rate"),
+            get |s| s.derivative(state::D13_RATE);
+        DerDelta23Rate = derivative("der(delta23_rate)", GearVar::Delta23Rate as u32, Some("1/s"), "Time derivative of delta23_rate"),
+            get |s| s.derivative(state::D23_RATE);
+        DerTheta3 = derivative("der(theta3)", GearVar::Theta3 as u32, Some("rad/s"), "Time derivative of theta3 (= w3)"),
+            get |s| s.derivative(state::THETA3);
+        DerTheta3Rate = derivative("der(theta3_rate)", GearVar::Theta3Rate as u32, Some("rad/s"), "Time derivative of theta3_rate"),
+            get |s| s.derivative(state::THETA3_RATE);
+        DerPhi = derivative("der(phi)", GearVar::Phi as u32, Some("rad/s"), "Time derivative of phi (= mesh_frequency)"),
+            get |s| s.derivative(state::PHI);
+    }
+    // Whether the instance is one of Model Exchange (saved, so a restored state keeps it).
+    state |s| s.model_exchange;
     recorder |s| s.engine, @ 1001, names RECORDER_NAMES, descriptions [
         "delta13 at Poincare sample k of the last doStep (k <= poincare_count)",
         "delta13_rate at Poincare sample k of the last doStep",
@@ -335,6 +400,7 @@ pub static GEAR_INFO: ModelInfo = ModelInfo {
     // 300 mesh periods at the defaults, communicated once per mesh period (checked by a
     // unit test against the model's own mesh period).
     default_experiment: (0.0, 0.097_862_724_834_361_33, 3.262_090_827_812_044e-4),
+    event_indicators: me::EVENT_INDICATORS,
 };
 
 /// The CombiningGear slave.
@@ -363,6 +429,8 @@ pub struct GearSlave {
     ensemble: Option<Ensemble>,
     /// Warnings of the last step, to be logged once.
     warnings: Vec<String>,
+    /// A Model Exchange instance: the importer integrates the state ([`crate::me`]).
+    model_exchange: bool,
 }
 
 impl Default for GearSlave {
@@ -479,6 +547,7 @@ impl GearSlave {
             member_value: [[0.0; members::SLOTS]; members::MAX_MEMBERS],
             ensemble: None,
             warnings: Vec::new(),
+            model_exchange: false,
         };
         GearVar::apply_starts(&mut s);
         s.rebuild();
@@ -650,6 +719,9 @@ impl Slave for GearSlave {
         if vr == GearVar::MonodromyParameter as u32 {
             crate::variational::check_parameter(&GEAR_INFO, value as i32)?;
         }
+        if self.model_exchange {
+            self.check_model_exchange_set(vr, value)?;
+        }
         if self.initialized {
             let mut n = self.numerics;
             if vr == GearVar::Lyapunov as u32 {
@@ -812,7 +884,13 @@ impl Slave for GearSlave {
                 "ensemble settings without the ensemble's members".into(),
             ));
         }
-        s.engine.check_normalized(&s.model)?;
+        if s.model_exchange {
+            // The importer integrates the mesh phase without wrapping it; the settings must
+            // still be ones Model Exchange accepts.
+            crate::me::ModelExchange::check_model_exchange(&s).map_err(SlaveError::Decode)?;
+        } else {
+            s.engine.check_normalized(&s.model)?;
+        }
         *self = s;
         Ok(())
     }
@@ -827,6 +905,14 @@ impl Slave for GearSlave {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn model_exchange(&self) -> Option<&dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+
+    fn model_exchange_mut(&mut self) -> Option<&mut dyn crate::me::ModelExchange> {
+        Some(self)
     }
 }
 

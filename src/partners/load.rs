@@ -51,6 +51,7 @@ pub static LOAD_INFO: ModelInfo = ModelInfo {
     description: "Load torque on a shaft from its speed: TL = T0 + c1 w + c2 w |w| (constant, viscous and quadratic drag); drivetrain partner of CombiningGear",
     variables: LOAD_VARIABLES,
     default_experiment: (0.0, 1.0, 1e-3),
+    event_indicators: &[],
 };
 
 /// The Load slave.

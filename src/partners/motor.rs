@@ -84,6 +84,7 @@ pub static MOTOR_INFO: ModelInfo = ModelInfo {
     description: "Speed-controlled motor: PI speed controller (no wind-up) on a set-point ramp, first-order torque lag, torque limit; input shaft speed w, output drive torque T; drivetrain partner of CombiningGear",
     variables: MOTOR_VARIABLES,
     default_experiment: (0.0, 0.1, 1e-3),
+    event_indicators: &[],
 };
 
 /// The Motor slave.

@@ -104,6 +104,7 @@ pub static SHAFT_INFO: ModelInfo = ModelInfo {
     description: "Torsional spring-damper shaft with the drive-end inertia J_a: drive torque T_a and driven-end speed w_b in, driven-end torque T_b = k phi + d (w_a - w_b) and drive-end speed w_a out, with its stored and dissipated energy; drivetrain partner of CombiningGear",
     variables: SHAFT_VARIABLES,
     default_experiment: (0.0, 0.1, 1e-4),
+    event_indicators: &[],
 };
 
 /// The Shaft slave.
