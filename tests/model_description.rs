@@ -410,6 +410,9 @@ fn readme_variable_lists_are_the_table() {
     };
     // The ensemble's arrays are listed by their stem and index letters.
     let listed = |name: &str| -> String {
+        if name.starts_with("der(state[") {
+            return "der(state[k])".to_owned();
+        }
         let Some(i) = name.find('[') else {
             return name.to_owned();
         };
