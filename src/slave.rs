@@ -197,6 +197,10 @@ impl<'a> Reader<'a> {
     pub fn new(bytes: &'a [u8]) -> Self {
         Self { rest: bytes }
     }
+    /// The bytes not read yet.
+    pub fn rest(&self) -> &'a [u8] {
+        self.rest
+    }
     fn take<const K: usize>(&mut self) -> Result<[u8; K], SlaveError> {
         if self.rest.len() < K {
             return Err(SlaveError::Decode(format!(

@@ -947,14 +947,32 @@ macro_rules! model_table {
                 $($crate::model_table!(@encode s, w, $saved);)*
             }
 
-            /// Reads what [`Self::encode_fields`] wrote into `s`, then checks every field
-            /// against its variable's range (a payload that passed the checksum but was
-            /// written by something else cannot smuggle in values the setters refuse).
+            /// Reads what [`Self::encode_fields`] wrote into `s`, checking each field against
+            /// its variable's range as it is read (a payload that passed the checksum but was
+            /// written by something else cannot smuggle in values the setters refuse, not
+            /// even in the first of two rows that store one field), and then that the
+            /// fields read are exactly what [`Self::encode_fields`] writes of them (two rows
+            /// that store one field hold the same value).
             pub fn decode_fields(
                 s: &mut $Slave,
                 r: &mut $crate::slave::Reader<'_>,
             ) -> Result<(), $crate::slave::SlaveError> {
-                $($crate::model_table!(@decode s, r, $saved);)*
+                let before = r.rest();
+                $(
+                    $crate::model_table!(@decode s, r, $saved);
+                    {
+                        let _read_back: &$Slave = &*s;
+                        $crate::model_table!(@range _read_back, $Enum, $saved);
+                    }
+                )*
+                let read = &before[..before.len() - r.rest().len()];
+                let mut again = Vec::with_capacity(read.len());
+                Self::encode_fields(&*s, &mut $crate::slave::Writer::new(&mut again));
+                if again != read {
+                    return Err($crate::slave::SlaveError::Decode(
+                        "two names of one value hold different values".into(),
+                    ));
+                }
                 Ok(())
             }
 

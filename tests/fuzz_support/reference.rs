@@ -223,3 +223,52 @@ pub fn in_range(v: &Variable, x: f64) -> bool {
     };
     lo && hi
 }
+
+/// The settings the FMU judges the variational companion by (model.md §16, README
+/// "Monodromy matrix and Lyapunov spectrum"), as read from an instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Variational {
+    pub(crate) monodromy: bool,
+    pub(crate) lyapunov: i32,
+    pub(crate) monodromy_parameter: i32,
+    /// `energy_balance` (CombiningGear; SpurGearPair has no integrals).
+    pub(crate) integrals: bool,
+    /// Angle excitation (`excitation` = 2; CombiningGear only).
+    pub(crate) angle: bool,
+    /// An ensemble: `ensemble_size` > 1 or an override slot in use (CombiningGear only).
+    pub(crate) ensemble: bool,
+}
+
+/// The `lyapunov` code of the Lyapunov spectrum.
+pub(crate) const SPECTRUM: i32 = 3;
+
+/// Whether `vr` may be `monodromy_parameter` in `info`: 0 (none), or the value reference of
+/// a tunable Real parameter or a Real input.
+pub(crate) fn monodromy_parameter_allowed(info: &ModelInfo, vr: i32) -> bool {
+    use combining_gear::variables::{Causality, Variability};
+    vr == 0
+        || u32::try_from(vr)
+            .ok()
+            .and_then(|vr| info.variable(vr))
+            .is_some_and(|v| {
+                v.ty == VarType::Real
+                    && (v.causality == Causality::Input
+                        || (v.causality == Causality::Parameter
+                            && v.variability == Variability::Tunable))
+            })
+}
+
+impl Variational {
+    /// Whether the FMU refuses these settings (at `fmi2ExitInitializationMode`, and for a
+    /// set after it that switches `monodromy` or `lyapunov`): the companion in an ensemble;
+    /// the monodromy matrix with a Lyapunov method, with the energy integrals or in angle
+    /// excitation; the integrals with a Lyapunov method; a `monodromy_parameter` naming no
+    /// tunable Real parameter or Real input.
+    pub(crate) fn refused(&self, info: &ModelInfo) -> bool {
+        let companion = self.monodromy || self.lyapunov == SPECTRUM;
+        (self.ensemble && companion)
+            || (self.monodromy && (self.lyapunov != 0 || self.integrals || self.angle))
+            || (self.integrals && self.lyapunov != 0)
+            || !monodromy_parameter_allowed(info, self.monodromy_parameter)
+    }
+}

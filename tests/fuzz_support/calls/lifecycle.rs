@@ -452,13 +452,16 @@ impl Fuzzer<'_> {
         let mut expect = Expect::Is(want);
         if f == F::ExitInitializationMode && allowed {
             expect = Expect::OkOrNotFinite;
-            if self.insts[i].model == 0 {
+            // Both models refuse variational settings they cannot integrate (e.g. the
+            // energy integrals together with a Lyapunov method: both would use the state's
+            // companion slots; the monodromy matrix in angle excitation).
+            let info = self.models[self.insts[i].model].info;
+            let excluded = self.variational_settings(i).refused(info);
+            if excluded {
+                expect = Expect::Is(ERROR);
+            } else if self.insts[i].model == 0 {
                 let wn = self.read_real(i, "omega_n");
-                // ... and the energy integrals together with a Lyapunov method (both would
-                // use the state's companion slots).
-                let excluded =
-                    self.read_bool(i, "energy_balance") && self.read_int(i, "lyapunov") != 0;
-                if !(wn.is_finite() && wn > 0.0) || excluded {
+                if !(wn.is_finite() && wn > 0.0) {
                     expect = Expect::Is(ERROR);
                 } else if self.read_int(i, "ensemble_size") > 1
                     || (1..=4).any(|j| self.read_int(i, &format!("member_vr[{j}]")) != 0)

@@ -171,12 +171,13 @@ impl Fuzzer<'_> {
         self.end(F::DoStep, t0, Some(s));
         let log = self.insts[i].log.take();
         // An ensemble step in which members stopped succeeds with fmi2Warning, one message
-        // per stopped member under logStatusWarning (when that category is on).
+        // per stopped member under logStatusWarning (when that category is on), beside the
+        // call's own entry under logAll (when that is on; `check_log` judges it).
         let s = if s == fmi2Status::fmi2Warning {
-            if log
-                .iter()
-                .any(|e| e.category != "logStatusWarning" || !e.message.contains("stopped"))
-            {
+            if log.iter().any(|e| {
+                e.category != "logAll"
+                    && (e.category != "logStatusWarning" || !e.message.contains("stopped"))
+            }) {
                 self.fail(format!("fmi2Warning from fmi2DoStep with the log {log:?}"));
             }
             OK

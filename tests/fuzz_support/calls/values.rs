@@ -125,13 +125,14 @@ impl Fuzzer<'_> {
         let info = self.models[m].info;
         let n = self.some_count();
         let vrs: Vec<u32> = (0..n).map(|_| self.some_vr(m, Some(ty))).collect();
-        // CombiningGear: the tunable `lyapunov`, switched on after initialization, would take
-        // the state slots of `energy_balance`'s integrals, so it is refused while that is on.
-        let lyapunov_excluded = m == 0
-            && ty == VarType::Integer
-            && !matches!(st, State::Instantiated | State::InitializationMode)
-            && legal(f, st)
-            && self.read_bool(i, "energy_balance");
+        // The variational settings: `monodromy_parameter` must name 0 or a tunable Real
+        // parameter or Real input (in every state); after initialization, each value that
+        // switches `monodromy` or `lyapunov` is judged with the instance's other current
+        // settings (the FMU checks every value against the instance before it sets any):
+        // e.g. `lyapunov` > 0 would take the state slots of `energy_balance`'s integrals.
+        let running = !matches!(st, State::Instantiated | State::InitializationMode);
+        let current = (running && legal(f, st) && ty != VarType::Real)
+            .then(|| self.variational_settings(i));
         let mut reals = Vec::with_capacity(n);
         let mut ints = Vec::with_capacity(n);
         let mut valid = legal(f, st);
@@ -149,13 +150,29 @@ impl Fuzzer<'_> {
                     valid &= v.is_some_and(|v| {
                         v.ty == ty && settable_in(v, st) && in_range(v, f64::from(x))
                     });
-                    valid &=
-                        !(lyapunov_excluded && x != 0 && v.is_some_and(|v| v.name == "lyapunov"));
+                    valid &= !v.is_some_and(|v| {
+                        v.name == "monodromy_parameter" && !monodromy_parameter_allowed(info, x)
+                    });
+                    if let (Some(c), Some(v)) = (current, v) {
+                        if v.name == "lyapunov" {
+                            let n = Variational { lyapunov: x, ..c };
+                            valid &= !(self.judged_anew(m, &n, &c) && n.refused(info));
+                        }
+                    }
                 }
                 VarType::Boolean => {
                     let x = self.pick(&[fmi2False, fmi2True, fmi2True, 2, -1, i32::MIN]);
                     ints.push(x);
                     valid &= v.is_some_and(|v| v.ty == ty && settable_in(v, st));
+                    if let (Some(c), Some(v)) = (current, v) {
+                        if v.name == "monodromy" {
+                            let n = Variational {
+                                monodromy: x != fmi2False,
+                                ..c
+                            };
+                            valid &= !(self.judged_anew(m, &n, &c) && n.refused(info));
+                        }
+                    }
                 }
             }
         }
@@ -168,7 +185,6 @@ impl Fuzzer<'_> {
         // a member value must lie in the range of its slot's variable; a variable a slot
         // overrides is not set for all members during the run. The reference leaves these
         // judgements to the FMU (a refusal must still change nothing).
-        let running = !matches!(st, State::Instantiated | State::InitializationMode);
         let slots: Vec<i32> = if m == 0 && running && legal(f, st) {
             (1..=4)
                 .map(|j| self.read_int(i, &format!("member_vr[{j}]")))
@@ -218,5 +234,27 @@ impl Fuzzer<'_> {
             }
         }
         self.finish(i, after);
+    }
+
+    /// The variational settings of instance `i` (checking calls; not in
+    /// [`State::Instantiated`]).
+    pub(crate) fn variational_settings(&mut self, i: usize) -> Variational {
+        let gear = self.insts[i].model == 0;
+        Variational {
+            monodromy: self.read_bool(i, "monodromy"),
+            lyapunov: self.read_int(i, "lyapunov"),
+            monodromy_parameter: self.read_int(i, "monodromy_parameter"),
+            integrals: gear && self.read_bool(i, "energy_balance"),
+            angle: gear && self.read_int(i, "excitation") == 2,
+            ensemble: gear
+                && (self.read_int(i, "ensemble_size") > 1
+                    || (1..=4).any(|j| self.read_int(i, &format!("member_vr[{j}]")) != 0)),
+        }
+    }
+
+    /// Whether a set after initialization that makes the settings `n` (from `c`) has the
+    /// FMU judge them: CombiningGear when they change, SpurGearPair always.
+    fn judged_anew(&self, m: usize, n: &Variational, c: &Variational) -> bool {
+        m != 0 || n != c
     }
 }
