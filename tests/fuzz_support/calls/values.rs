@@ -131,8 +131,8 @@ impl Fuzzer<'_> {
         // settings (the FMU checks every value against the instance before it sets any):
         // e.g. `lyapunov` > 0 would take the state slots of `energy_balance`'s integrals.
         let running = !matches!(st, State::Instantiated | State::InitializationMode);
-        let current = (running && legal(f, st) && ty != VarType::Real)
-            .then(|| self.variational_settings(i));
+        let current =
+            (running && legal(f, st) && ty != VarType::Real).then(|| self.variational_settings(i));
         let mut reals = Vec::with_capacity(n);
         let mut ints = Vec::with_capacity(n);
         let mut valid = legal(f, st);
