@@ -378,6 +378,13 @@ def test_monodromy_outputs_agree_with_difference_quotients(request, which, setti
     g.reset(settings)
     g.advance(transient)
     x = fmu.read()
+    if which == "gear" and not settings:
+        # At the defaults the trajectory lies on the symmetric subspace, where both meshes
+        # cross at the same instant and the perturbed runs of the difference quotients locate
+        # two near-simultaneous crossings one after the other: a kink of the computed map of
+        # order 1e-3 (model.md §16). The matrix is compared just off the subspace.
+        x = np.array(x, dtype=float)
+        x[list(fmu.layout.labels).index("delta23")] += 0.01
     px1, m1 = fmu.with_jacobian(x)
     px2, m2 = fd.with_jacobian(x)
     np.testing.assert_allclose(px1, px2, rtol=0, atol=1e-12)  # the map itself unchanged
