@@ -978,7 +978,7 @@ const BAD_INTEGERS: &[(GearVar, i32, &str)] = &[
     (V::Z1, 0, "[1, 100000]"),
     (V::Z3, -67, "[1, 100000]"),
     (V::Lyapunov, 4, "[0, 3]"),
-    (V::Lyapunov, -1, "[0, 2]"),
+    (V::Lyapunov, -1, "[0, 3]"),
     (V::Excitation, 0, "[1, 2]"),
     (V::Excitation, 3, "[1, 2]"),
 ];
