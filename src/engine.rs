@@ -496,7 +496,7 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
         }
         if !(self.lyapunov_sum.is_finite()
             && self.z[N..].iter().all(|v| v.is_finite())
-            && self.variational.as_ref().is_none_or(|v| v.is_finite()))
+            && self.variational.as_ref().map_or(true, |v| v.is_finite()))
         {
             return Err(SlaveError::Diverged {
                 detail: "Lyapunov perturbation is not finite".into(),

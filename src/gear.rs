@@ -1075,6 +1075,8 @@ mod tests {
             ln += a[c][c].abs().ln();
             for r in c + 1..n {
                 let f = a[r][c] / a[c][c];
+                #[allow(clippy::needless_range_loop)]
+                // index form of the elimination / Gram-Schmidt
                 for k in c..n {
                     a[r][k] -= f * a[c][k];
                 }

@@ -242,6 +242,7 @@ impl Variational {
 /// Modified Gram–Schmidt on the `p` columns of length `p` at the start of `block`
 /// (column j at `j p`), adding ln of each column's norm before normalisation to `sums`.
 pub fn orthonormalize(block: &mut [f64], p: usize, sums: &mut [f64]) {
+    #[allow(clippy::needless_range_loop)] // index form of the elimination / Gram-Schmidt
     for j in 0..p {
         let (done, rest) = block.split_at_mut(j * p);
         let col = &mut rest[..p];
@@ -284,6 +285,8 @@ mod tests {
             det *= a[c][c];
             for r in c + 1..p {
                 let f = a[r][c] / a[c][c];
+                #[allow(clippy::needless_range_loop)]
+                // index form of the elimination / Gram-Schmidt
                 for k in c..p {
                     a[r][k] -= f * a[c][k];
                 }

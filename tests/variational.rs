@@ -414,6 +414,7 @@ fn monodromy_survives_a_saved_state_and_switches_during_the_run() {
     // at the state it starts from (time excitation: the mesh phase is 0 there as here).
     t.do_step(period).expect("step");
     let (fresh, _, _) = gear_monodromy(1.0, 0.3, &read_state(&s, P));
+    #[allow(clippy::needless_range_loop)] // index form of the elimination / Gram-Schmidt
     for k in 0..P * P {
         let got = t.get_real(MONODROMY_BASE + k as u32);
         assert!(
