@@ -25,17 +25,19 @@ from .fmu import remove_stale_extracted
 from .settings import UsageError
 from .store.blocks import BlockStore
 
-__all__ = ["connect", "default_workers", "local_cluster", "run_blocks", "serial_is_faster",
-           "task_failure"]
+__all__ = ["connect", "default_workers", "local_cluster", "run_blocks", "run_blocks_threads",
+           "serial_is_faster", "task_failure"]
 
 #: Seconds a LocalCluster of this machine's cores takes to start and take the first task
 #: (spawned processes that import numpy, fmpy and the harness): about 2–4 s on two cores.
 CLUSTER_START_S = 3.0
-#: Mesh periods per second of one FMU instance at 128 substeps per period, with and without
-#: λ₁ (the variational exponent costs about as much again as the trajectory); a conservative
-#: round figure of what one core does (measured in CPU time through the harness's blocks on
-#: this project's machine, 2026-12-17: 24 000 with the variational λ₁, 34 000 without).
-PERIODS_PER_S = {True: 15_000.0, False: 30_000.0}
+#: Mesh periods per CPU second of one core at 128 substeps per period, with and without λ₁,
+#: cell by cell (one FMU instance per cell; False) and as ensemble members (True): conservative
+#: round figures of the harness's blocks on this project's machine, 2026-12-17 (cell by cell
+#: 24 000 with the variational λ₁, 34 000 without; ensembles of 20-32 members 38 000 and
+#: 87 000 on Eₙ 0.1-0.6 × ω 0.7-0.9, 31 000 without λ₁ on Fig. 5's high-Eₙ cells).
+PERIODS_PER_S = {False: {True: 15_000.0, False: 30_000.0},
+                 True: {True: 25_000.0, False: 50_000.0}}
 #: Seconds to connect to an existing scheduler, and to wait for its first worker.
 CONNECT_S = 10.0
 #: Seconds to close the client and the LocalCluster.
@@ -53,20 +55,65 @@ def default_workers() -> int:
 
 def serial_is_faster(cells: int, periods_per_cell: int, *, lyapunov: bool,
                      steps_per_period: int = 128, workers: int | None = None,
-                     lyapunov_periods: int | None = None) -> tuple[bool, float]:
+                     lyapunov_periods: int | None = None, ensemble: bool = False
+                     ) -> tuple[bool, float]:
     """(True if one process computes the plane faster than a LocalCluster of ``workers``
     processes, the estimated serial seconds): serial takes T = cells · (periods with λ₁ /
     rate with λ₁ + the other periods / rate without), the cluster :data:`CLUSTER_START_S` +
     T / workers, so serial wins while T (1 − 1/workers) < :data:`CLUSTER_START_S`. The rates
-    are :data:`PERIODS_PER_S` scaled by 128 / ``steps_per_period``; λ₁ is on for
-    ``lyapunov_periods`` of each cell's periods (default: all of them when ``lyapunov``)."""
+    are :data:`PERIODS_PER_S` (of ensemble members when ``ensemble``) scaled by 128 /
+    ``steps_per_period``; λ₁ is on for ``lyapunov_periods`` of each cell's periods (default:
+    all of them when ``lyapunov``). (A plane on this machine needs no cluster at all:
+    :func:`run_blocks_threads`; this is the estimate the progress line gives.)"""
     n = workers or default_workers()
     scale = 128.0 / max(1, int(steps_per_period))
     on = (periods_per_cell if lyapunov_periods is None else
           max(0, min(int(lyapunov_periods), periods_per_cell))) if lyapunov else 0
-    serial = cells * (on / (PERIODS_PER_S[True] * scale)
-                      + (periods_per_cell - on) / (PERIODS_PER_S[False] * scale))
+    rate = PERIODS_PER_S[bool(ensemble)]
+    serial = cells * (on / (rate[True] * scale) + (periods_per_cell - on) / (rate[False] * scale))
     return n <= 1 or serial * (1.0 - 1.0 / n) < CLUSTER_START_S, serial
+
+
+def run_blocks_threads(spec: PlaneSpec, pending: list[Block], store: BlockStore,
+                       results: dict[int, dict[str, Any]], bar, threads: int) -> None:
+    """Compute ``pending`` in this process on ``threads`` threads, each with its own FMU
+    instances (:func:`gearsim.compute.cells.compute_block`), writing each block to ``store``
+    as it arrives (in this thread), adding it to ``results`` and advancing ``bar``.
+
+    The FMU's ``doStep`` releases the GIL (fmpy calls it through ctypes) and the instances
+    share nothing, so the threads run on as many cores; what holds the GIL between steps (the
+    classification, a few ``getReal`` per step) is a few per cent of a block. Unlike a
+    LocalCluster nothing is started: no worker process imports numpy, fmpy and the harness
+    again (about 1.5 CPU s each) and no block travels through pickles. A block that raises
+    (nothing but a bug: :func:`compute_block` fails cells, not blocks) has its cells
+    ``failed`` with the cause and is not written. Ctrl-C cancels the blocks not started; the
+    running ones finish their current block."""
+    import concurrent.futures
+
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, threads),
+                                                 thread_name_prefix="gearsim-block")
+    futures: dict[Any, Block] = {}
+    try:
+        futures = {pool.submit(compute_block, spec, b): b for b in pending}
+        for fut in concurrent.futures.as_completed(futures):
+            b = futures[fut]
+            try:
+                res = fut.result()
+            except Exception as exc:  # noqa: BLE001 - record, don't persist
+                why = _one_line(failure_message(exc))
+                res = failed_block(spec, b, f"block failed: {why}", ncols=ncols_hint(results))
+                print(f"plane: block {b.id} failed ({why}); its cells are 'failed' and "
+                      "--resume recomputes them", file=sys.stderr)
+            else:
+                store.write(res)
+            results[b.id] = res
+            bar.update(b.size)
+    except KeyboardInterrupt:
+        for fut in futures:
+            fut.cancel()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _harness_imports() -> str:

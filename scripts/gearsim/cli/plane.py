@@ -19,8 +19,8 @@ DESCRIPTION = (
     "the paper the model follows; see modelDescription/documentation/model.md): each "
     "cell centre START + (i + 0.5)(STOP - START)/N is simulated for --transient + --record mesh "
     "periods and classified from its Poincaré samples (Period-k, QP, chaos, unconverged, "
-    "failed) with the largest Lyapunov exponent. Runs on dask.distributed (a LocalCluster of "
-    "this machine's cores, or --scheduler); finished blocks go to DIR/blocks as they complete, "
+    "failed) with the largest Lyapunov exponent. Runs in this process on a thread per core, or "
+    "on dask.distributed (a LocalCluster of --workers processes, or --scheduler); finished blocks go to DIR/blocks as they complete, "
     "so an interrupted plane continues with --resume. Writes DIR/plane.nc (xarray, NetCDF-4), "
     "DIR/plane.csv (x,y,class,period,lle) and DIR/plane.png.")
 
@@ -45,8 +45,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="existing dask scheduler, e.g. tcp://host:8786 (default: a LocalCluster)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="LocalCluster workers (default: this machine's cores, or serial when "
-                        "one process does the plane faster than a cluster starts; 0: serial)")
+                   help="LocalCluster workers (default: no cluster, this process on a thread "
+                        "per core, at most one per block; 0: serial, one thread)")
     p.add_argument("--resume", action="store_true",
                    help="keep the finished blocks of an interrupted run of the same plane")
     p.add_argument("--lyapunov", type=int, choices=(0, 1, 2), default=2,

@@ -42,6 +42,7 @@ import atexit
 import dataclasses
 import math
 import os
+import threading
 import time
 from typing import Any, Mapping
 
@@ -50,10 +51,11 @@ import numpy as np
 from .ensemble import MEMBER_CAPACITY
 from .grid import CLASS_CODE, Block, PlaneSpec
 
-#: Per-process cache of open FMU instances, keyed by (FMU sha256, lyapunov, observe). It lives
-#: in each dask worker process (or in the client for ``workers=0``); the FMU library itself has
-#: no global state.
-_FMU_CACHE: dict[tuple[str, int, str], Any] = {}
+#: Per-process cache of open FMU instances, keyed by (FMU sha256, lyapunov, observe, thread):
+#: it lives in each dask worker process, or in the client, where blocks computed in threads
+#: (:func:`gearsim.distribute.run_blocks_threads`) get an instance per thread (the FMU library
+#: itself has no global state, so instances in different threads run in parallel).
+_FMU_CACHE: dict[tuple[str, int, str, int], Any] = {}
 
 
 def _close_cached() -> None:
@@ -68,15 +70,22 @@ def _close_cached() -> None:
 atexit.register(_close_cached)
 
 
+def _instance_name(kind: str) -> str:
+    """An FMU instance's name: the process, the thread (when not the main one) and its kind."""
+    thread = threading.current_thread()
+    here = "" if thread is threading.main_thread() else f"t{thread.name.rsplit('_', 1)[-1]}"
+    return f"plane{os.getpid()}{here}{kind}"
+
+
 def _worker_fmu(spec: PlaneSpec, blob: bytes | None = None, lyapunov: int | None = None):
     from ..fmu import GearFMU, local_fmu
 
     method = spec.lyapunov if lyapunov is None else lyapunov
-    key = (spec.fmu_sha256, method, spec.observe)
+    key = (spec.fmu_sha256, method, spec.observe, threading.get_ident())
     fmu = _FMU_CACHE.get(key)
     if fmu is None:
         fmu = GearFMU(local_fmu(spec.fmu, spec.fmu_sha256, blob),
-                      instance_name=f"plane{os.getpid()}m{method}", lyapunov=method,
+                      instance_name=_instance_name(f"m{method}"), lyapunov=method,
                       observe=spec.observe)
         _FMU_CACHE[key] = fmu
     return fmu
@@ -350,11 +359,12 @@ _PERIOD_AXES: dict[str, tuple[str, ...] | None] = {}
 def _ensemble_fmu(spec: PlaneSpec, blob: bytes | None):
     from ..fmu import GearFMU, local_fmu
 
-    key = (spec.fmu_sha256, -1, spec.observe)
+    key = (spec.fmu_sha256, -1, spec.observe, threading.get_ident())
     fmu = _FMU_CACHE.get(key)
     if fmu is None:
         fmu = GearFMU(local_fmu(spec.fmu, spec.fmu_sha256, blob),
-                      instance_name=f"plane{os.getpid()}ens", lyapunov=0, observe=spec.observe)
+                      instance_name=_instance_name("ens"), lyapunov=0,
+                      observe=spec.observe)
         _FMU_CACHE[key] = fmu
     return fmu
 

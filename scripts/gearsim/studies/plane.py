@@ -9,8 +9,10 @@ of the largest Lyapunov exponent λ₁), ``unconverged`` (two successive windows
 ``./scripts/gear plane`` is its command line (:mod:`gearsim.cli.plane`).
 
 Distribution
-    Blocks of cells are tasks on a dask.distributed cluster (:mod:`gearsim.distribute`), or
-    are computed one after another in this process (``workers=0``).
+    Blocks of cells are computed in this process, on a thread per core (the default: the FMU
+    runs without the GIL) or one after another (``workers=0``), or are tasks on a
+    dask.distributed cluster (:mod:`gearsim.distribute`): a LocalCluster of ``workers``
+    processes or an existing one (``scheduler``).
 
 Files (in ``out``)
     ``blocks/``: each finished block as it arrives, so an interrupted plane loses no finished
@@ -39,11 +41,12 @@ import sys
 import time
 from typing import Any, Mapping, Sequence
 
-from ..compute.cells import LLE_WARMUP, compute_block
+from ..compute.cells import LLE_WARMUP, compute_block, ensemble_size
 from ..compute.dataset import assemble_data
 from ..compute.grid import (DEFAULT_KEEP_SAMPLES, Axis, PlaneSpec, check_names, make_blocks,
                             parse_block)
-from ..distribute import CLOSE_S, connect, default_workers, run_blocks, serial_is_faster
+from ..distribute import (CLOSE_S, connect, default_workers, run_blocks, run_blocks_threads,
+                          serial_is_faster)
 from ..fmu import file_sha256, resolve_fmu
 from ..store.blocks import BlockStore
 from ..store.plane_files import write_csv, write_netcdf
@@ -136,9 +139,9 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
         settings=None: other FMU parameters/inputs ``{name: value}``, the same in every cell.
         init="fixed": ``"fixed"`` (fresh initial state per cell, the paper's) or
             ``"continuation"`` (serpentine within each block from the neighbour's final state).
-        workers=None: LocalCluster size (None: this machine's cores, or serial when one process
-            does the plane faster than a cluster starts, :func:`gearsim.distribute.serial_is_faster`;
-            0: serial, no dask).
+        workers=None: LocalCluster size (None: no cluster, this process on a thread per core,
+            at most one per block, :func:`gearsim.distribute.run_blocks_threads`; 0: serial, no
+            dask).
         scheduler=None: address of an existing dask scheduler (``tcp://host:port``).
         resume=False: keep the finished blocks of an interrupted run of the same plane in ``out``.
         out: output directory.  lyapunov=2: 0 none, 1 two trajectories, 2 variational.
@@ -226,32 +229,43 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
                 f"finished={len(results)} pending={len(pending)}\n")
 
     auto = ""
+    threads = 0
     if workers is None and scheduler is None and pending:
-        # No cluster for a plane one process does faster (the cluster's start-up dominates).
-        spp = int(settings.get("steps_per_period", _start_value(md, "steps_per_period", 128)))
-        # λ₁ is on for the last LLE_WARMUP transient periods and the recorded window (at
-        # most: with lyapunov_cells="aperiodic" for fewer).
-        serial, seconds = serial_is_faster(sum(b.size for b in pending),
-                                           spec.transient + spec.record,
-                                           lyapunov=bool(spec.lyapunov), steps_per_period=spp,
-                                           lyapunov_periods=min(spec.transient, LLE_WARMUP)
-                                           + spec.record)
-        if serial:
-            workers = 0
-            auto = (f"serial (chosen: about {seconds:.1g} s in one process, less than "
-                    "starting a cluster; --workers N forces one)")
-            if progress:
-                print(f"{label}: {sum(b.size for b in pending)} cells, {auto}", file=sys.stderr)
+        # No cluster: on this machine one process computes the blocks on a thread per core
+        # (nothing to start), or on one thread when there is one block or one core.
+        threads = min(default_workers(), len(pending))
+        ncells = sum(b.size for b in pending)
+        workers = 0
+        if threads > 1:
+            auto = (f"one process, {threads} threads (chosen: no cluster to start on this "
+                    "machine; --workers N forces one)")
+        else:
+            threads = 0
+            spp = int(settings.get("steps_per_period",
+                                   _start_value(md, "steps_per_period", 128)))
+            # λ₁ is on for the last LLE_WARMUP transient periods and the recorded window (at
+            # most: with lyapunov_cells="aperiodic" for fewer).
+            seconds = serial_is_faster(ncells, spec.transient + spec.record,
+                                       lyapunov=bool(spec.lyapunov), steps_per_period=spp,
+                                       lyapunov_periods=min(spec.transient, LLE_WARMUP)
+                                       + spec.record, ensemble=ensemble_size(spec) > 1)[1]
+            auto = (f"serial (chosen: about {seconds:.2g} s in one process, "
+                    f"{'one block' if len(pending) == 1 else 'one core'}; --workers N forces "
+                    "one)")
+        if progress:
+            print(f"{label}: {ncells} cells, {auto}", file=sys.stderr)
     bar = _Progress(xa.n * ya.n, sum(b.size for b in blocks if b.id in results), progress,
                     desc=label)
-    # Serial only: on a cluster this thread would import dask meanwhile.
+    # In this process only: on a cluster this thread would import dask meanwhile.
     serial_here = workers == 0 and scheduler is None
     prefetch = _FigureImport() if figure and pending and serial_here else None
     started = time.perf_counter()
     startup = 0.0
     try:
         if pending:
-            if serial_here:
+            if serial_here and threads > 1:
+                run_blocks_threads(spec, pending, store, results, bar, threads)
+            elif serial_here:
                 for b in pending:
                     res = compute_block(spec, b)
                     store.write(res)
