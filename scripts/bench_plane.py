@@ -3,8 +3,9 @@
 
 Times an NX × NY plane (default 40 × 40 cells over Eₙ × b = [0.3, 1.6] × [0, 0.12], 300 transient
 + 200 recorded mesh periods per cell, ``steps_per_period`` = 128, fixed initial state) through
-``run_plane`` on a LocalCluster of ``--workers`` processes (default 2), once per ``--lyapunov``
-method (default 0 and 2), and prints
+``run_plane`` as the command line runs it (default: in this process on a thread per core;
+``--workers N``: a LocalCluster of N processes), once per ``--lyapunov`` method (default 0
+and 2), and prints
 
 - cells per second and mesh periods per second, end to end (cluster start-up, the plane, the
   store and CSV) and without the cluster start-up;
@@ -75,7 +76,18 @@ def _cpu() -> float:
     return time.process_time() + kids.ru_utime + kids.ru_stime
 
 
-def paper_strip(fmu: str, workers: int, rows: int, ensembles: tuple[int, ...] = (0, 1)) -> int:
+def _cores(workers: int | None) -> int:
+    from gearsim.distribute import default_workers
+
+    return workers or default_workers()
+
+
+def _how(workers: int | None) -> str:
+    return (f"{_cores(workers)} threads in one process (the default)" if workers is None else
+            f"LocalCluster of {workers} workers, 1 thread each")
+
+
+def paper_strip(fmu: str, workers: int | None, rows: int, ensembles: tuple[int, ...] = (0, 1)) -> int:
     """The paper-resolution estimate: Fig. 5's Eₙ × ω plane at 150 cells along Eₙ and ``rows``
     cells along ω over the same ranges (every 150/rows-th row of the 150 × 150 plane, so its
     share of periodic and chaotic cells is the full plane's), 300 transient + 1000 recorded
@@ -88,7 +100,7 @@ def paper_strip(fmu: str, workers: int, rows: int, ensembles: tuple[int, ...] = 
     from gearsim.studies.plane import run_plane
 
     print(f"paper plane estimate: Fig. 5 En:1.2:2.5:150 x omega:0.74:0.825:{rows}, 300 + 1000 "
-          f"periods, {workers} workers, scaled by {150 / rows:g} to 150 x 150")
+          f"periods, {_how(workers)}, scaled by {150 / rows:g} to 150 x 150")
     cases = [("no λ₁", dict(lyapunov=0)),
              ("λ₁ aperiodic cells", dict(lyapunov=2, lyapunov_cells="aperiodic")),
              ("λ₁ every cell", dict(lyapunov=2, lyapunov_cells="all"))]
@@ -108,8 +120,9 @@ def paper_strip(fmu: str, workers: int, rows: int, ensembles: tuple[int, ...] = 
         share = {c: float(np.mean(codes == CLASS_CODE[c])) for c in ("P", "QP", "chaos")}
         with_lle = float(np.mean(np.isfinite(ds["lle"].values)))
         print(f"  {label:<34} {wall:7.1f} s for {codes.size} cells -> 150 x 150 in "
-              f"{wall * 150 / rows / 60:5.1f} min (from its {cpu:.0f} CPU s on {workers} "
-              f"busy cores: {cpu * 150 / rows / workers / 60:5.1f} min); "
+              f"{wall * 150 / rows / 60:5.1f} min (from its {cpu:.0f} CPU s on "
+              f"{_cores(workers)} busy cores: "
+              f"{cpu * 150 / rows / _cores(workers) / 60:5.1f} min); "
               f"P {share['P']:.0%}, QP {share['QP']:.0%}, "
               f"chaos {share['chaos']:.0%}, λ₁ computed on {with_lle:.0%} of the cells")
     return 0
@@ -123,7 +136,9 @@ def main(argv=None) -> int:
     ap.add_argument("--record", type=int, default=200)
     ap.add_argument("--steps-per-period", type=int, default=128)
     ap.add_argument("--lyapunov", type=int, nargs="+", default=(0, 2), choices=(0, 1, 2))
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=None,
+                    help="LocalCluster workers (default: none, a thread per core in this "
+                         "process, as gear plane chooses)")
     ap.add_argument("--ensemble", type=int, nargs="+", default=(0, 1),
                     help="ensemble sizes to time (0: the harness's choice for this CPU, 1: cell "
                          "by cell; default %(default)s)")
@@ -143,7 +158,7 @@ def main(argv=None) -> int:
     extra = parse_settings(args.set)
     print(f"plane {nx} x {ny} cells (En x b), {args.transient} transient + {args.record} "
           f"recorded mesh periods per cell, steps_per_period {args.steps_per_period}, "
-          f"fixed init, {args.workers} workers (LocalCluster, 1 thread each)"
+          f"fixed init, {_how(args.workers)}"
           + (f", {extra}" if extra else ""))
     rows = []
     for lyap, ens in [(lyap, ens) for lyap in args.lyapunov for ens in args.ensemble]:
@@ -169,7 +184,7 @@ def main(argv=None) -> int:
             how = "cell by cell" if r["ensemble"] == 1 else "ensembles"
             print(f"  lyapunov {r['lyapunov']}, {how}, {transient} transient: "
                   f"{seconds / 60:.1f} min "
-                  f"on {r['workers']} workers")
+                  f"on {_cores(r['workers'])} cores")
     if args.json:
         from gearsim import atomic
 

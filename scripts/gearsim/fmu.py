@@ -101,9 +101,19 @@ def resolve_fmu(spec: str | os.PathLike, *, build: bool = True) -> pathlib.Path:
     return path.resolve()
 
 
+_SHA256: dict[tuple[str, int, int], str] = {}
+
+
 def file_sha256(path: str | os.PathLike) -> str:
-    """The SHA-256 of a file's bytes, as hex."""
-    return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
+    """The SHA-256 of a file's bytes, as hex (computed once per process while the file's
+    path, size and modification time stay the same)."""
+    path = pathlib.Path(path)
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    digest = _SHA256.get(key)
+    if digest is None:
+        digest = _SHA256[key] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return digest
 
 
 def local_fmu(path: str | os.PathLike, sha256: str, blob: bytes | None) -> str:
@@ -159,13 +169,25 @@ def extracted(path: pathlib.Path) -> str:
             # Named by this process, so that a run killed before its exit handlers ran is
             # cleaned up by the next one (remove_stale_extracted).
             where = extract(str(path), unzipdir=tempfile.mkdtemp(
-                prefix=f"{_EXTRACT_PREFIX}{os.getpid()}-"))
+                prefix=f"{_EXTRACT_PREFIX}{os.getpid()}-"), include=_needed_here)
             _EXTRACTED[key] = where
             atexit.register(shutil.rmtree, where, True)
         return where
 
 
 _EXTRACT_PREFIX = "gearsim-fmu-"
+
+
+def _needed_here(name: str) -> bool:
+    """The members of an FMU archive an instance on this platform uses: everything but the
+    documentation and the binaries of other platforms (CombiningGear's win64 DLL and its
+    documentation are 11 of its 24 MB)."""
+    from fmpy import platform
+
+    if name.startswith("documentation/"):
+        return False
+    parts = name.split("/")
+    return not (parts[0] == "binaries" and len(parts) > 2 and parts[1] != platform)
 
 
 def remove_stale_extracted() -> list[str]:

@@ -91,6 +91,9 @@ class _Progress:
     """Cells done, rate and time left on stderr (tqdm)."""
 
     def __init__(self, total: int, done: int, enabled: bool, desc: str = "plane") -> None:
+        self.bar = None
+        if not enabled:  # nothing shown: tqdm is not even imported
+            return
         from tqdm import tqdm
 
         self.bar = tqdm(total=total, initial=done, unit="cell", desc=desc, file=sys.stderr,
@@ -99,10 +102,12 @@ class _Progress:
                                    "[{elapsed}<{remaining}, {rate_fmt}]")
 
     def update(self, n: int) -> None:
-        self.bar.update(n)
+        if self.bar is not None:
+            self.bar.update(n)
 
     def close(self) -> None:
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
 
 
 # --------------------------------------------------------------------------------------------
