@@ -262,3 +262,26 @@ print(json.dumps(sorted(sys.modules)))
     assert not tops & heavy, tops & heavy
     assert "matplotlib.pyplot" not in modules
     assert {"matplotlib", "netCDF4"} <= tops  # the figure and the file, nothing more
+
+
+def test_a_plane_on_threads_from_the_command_line_loads_no_cluster(tmp_path):
+    """``gear plane`` on a plane of several blocks computes them on threads in its own process
+    (no --workers): dask's cluster, xarray and pyplot are not loaded."""
+    out = tmp_path / "p"
+    code = f"""
+import json, sys
+from gearsim.cli import main
+status = main(["plane", {str(fmu_path())!r}, "--x", "En:0.1:0.2:4", "--y", "omega:0.79:0.81:2",
+               "--transient", "10", "--record", "40", "--block", "1x2", "--out", {str(out)!r}])
+assert status == 0, status
+print(json.dumps(sorted(sys.modules)))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, cwd=REPO_ROOT)
+    assert r.returncode == 0, r.stderr
+    modules = set(json.loads(r.stdout.strip().splitlines()[-1]))
+    for name in ("plane.nc", "plane.csv", "plane.png"):
+        assert (out / name).is_file(), name
+    tops = {m.split(".")[0] for m in modules}
+    assert not tops & {"xarray", "pandas", "dask", "distributed", "scipy"}, tops
+    assert "matplotlib.pyplot" not in modules

@@ -312,6 +312,32 @@ def test_a_plane_one_process_does_faster_runs_serially_by_itself(fmu, tmp_path):
     assert serial_is_faster(24 * 18, 1756, lyapunov=True, workers=1)[0]
 
 
+def test_a_plane_of_several_blocks_runs_on_threads_in_one_process(fmu, tmp_path):
+    """Without --workers a plane of several blocks runs in this process on a thread per core
+    (one FMU instance per thread), says so, and gives what one thread gives, bit for bit."""
+    from gearsim.distribute import default_workers
+
+    if default_workers() < 2:
+        pytest.skip("one core: a plane runs on one thread")
+    cmd = [str(SCRIPTS / "gear"), "plane", fmu, "--x", "En:0.1:0.6:4", "--y", "omega:0.7:0.9:2",
+           "--transient", "20", "--record", "40", "--block", "1x2", "--set",
+           "steps_per_period=32"]
+    r = subprocess.run(cmd + ["--out", str(tmp_path / "threads")], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "2 threads (chosen" in r.stderr and "--workers N forces one" in r.stderr, r.stderr
+    threads = load_plane(tmp_path / "threads")
+    assert threads.attrs["cluster"].startswith("one process, 2 threads (chosen")
+    serial = subprocess.run(cmd + ["--out", str(tmp_path / "serial"), "--workers", "0"],
+                            capture_output=True, text=True, timeout=300)
+    assert serial.returncode == 0, serial.stderr
+    assert "threads" not in serial.stderr
+    one = load_plane(tmp_path / "serial")
+    assert one.attrs["cluster"] == "serial"
+    for name in COMPARED:
+        np.testing.assert_array_equal(threads[name].values, one[name].values, err_msg=name)
+
+
 def _nc_description(path: pathlib.Path) -> list[tuple]:
     """Everything of a NetCDF file netCDF4 shows (format, dimensions, global and variable
     attributes with their types, each variable's type, dimensions, storage and values), but
