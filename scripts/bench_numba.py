@@ -27,8 +27,8 @@ scripts/requirements-bench.txt; the FMU never needs it):
    one ω per ensemble: ω rows of that many En cells over the same ranges), with and without
    the variational λ₁;
 3. times the 20 × 20 plane En:0.1:0.6:20 × omega:0.7:0.9:20 (300 transient + 200 recorded periods,
-   fixed initial state): numba over the cells on ``--threads`` cores (``prange``; JIT compile time
-   reported apart) against ``./scripts/gear plane`` end to end (start-up included) with
+   fixed initial state): numba over the cells on ``--threads`` cores (``prange``; its import and
+   JIT compile, which a user's run pays, reported apart, wall and CPU) against ``./scripts/gear plane`` end to end (start-up included) with
    ``--lyapunov 0 --set locate_contacts=false``, and numba with the two-trajectory λ₁ over the
    recorded window against the same command with its defaults (variational λ₁, contact location);
    each command also with ``--ensemble 1`` (cell by cell, the single-instance path);
@@ -472,6 +472,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     renorm = 128 if args.renorm == "period" else 1
 
+    c_import = clocks()
     t0 = time.perf_counter()
     import numba
     t_import = time.perf_counter() - t0
@@ -486,6 +487,10 @@ def main(argv: list[str] | None = None) -> int:
     plane(c, np.array([0.3, 0.3]), np.array([1.0, 1.0]), 0, 1, 128, True, renorm,
           perturbation(), np.empty((2, 1, 4)), np.empty(2), np.zeros(2, dtype=np.bool_))
     t_plane = time.perf_counter() - t0
+    # (wall, CPU) seconds of numba's import and compilation: what a user's script pays on
+    # every run unless it caches the compiled code (cache=True), and the plane timings below
+    # leave out.
+    compile_clocks = clocks() - c_import
     print(f"numba {numba.__version__}: import {t_import:.2f} s, JIT compile {t_cell:.2f} s "
           f"(cell) + {t_plane:.2f} s (parallel plane); {numba.get_num_threads()} threads "
           f"({numba.threading_layer()} layer); λ₁ renormalised every {args.renorm}")
@@ -609,9 +614,13 @@ def main(argv: list[str] | None = None) -> int:
         ratio = f"{ref[0] / s[0]:>16.2f}" if ref is not None else f"{'':>16}"
         cpu = f"{ref[1] / s[1]:>14.2f}" if ref is not None else f"{'':>14}"
         print(f"  {label:<62}{s[0]:>8.2f}{n * 500 / s[0]:>11,.0f}{ratio}{s[1]:>8.1f}{cpu}")
-    print(f"  numba times exclude its import and JIT compile ({compile_s:.1f} s in all); with "
-          f"them the wall ratios are {(best['numba'][0] + compile_s) / best['gear'][0]:.2f} and "
-          f"{(best['numba λ₁'][0] + compile_s) / best['gear defaults'][0]:.2f}. gear plane: the "
+    cc = compile_clocks
+    print(f"  numba times exclude its import and JIT compile ({compile_s:.1f} s wall, "
+          f"{cc[1]:.1f} CPU s in all); with them the wall ratios are "
+          f"{(best['numba'][0] + compile_s) / best['gear'][0]:.2f} and "
+          f"{(best['numba λ₁'][0] + compile_s) / best['gear defaults'][0]:.2f}, the CPU "
+          f"ratios {(best['numba'][1] + cc[1]) / best['gear'][1]:.2f} and "
+          f"{(best['numba λ₁'][1] + cc[1]) / best['gear defaults'][1]:.2f}. gear plane: the "
           "command end to end, start-up included. Target: wall ratio ≥ 2.5. CPU s: of all "
           "threads and processes (on an idle machine wall ≈ CPU / 2 where both cores are busy)")
     print(f"  numba plane: {failed} cells diverged; λ₁ > 0.01 on "
