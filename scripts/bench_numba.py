@@ -28,7 +28,8 @@ scripts/requirements-bench.txt; the FMU never needs it):
    the variational λ₁;
 3. times the 20 × 20 plane En:0.1:0.6:20 × omega:0.7:0.9:20 (300 transient + 200 recorded periods,
    fixed initial state): numba over the cells on ``--threads`` cores (``prange``; its import and
-   JIT compile, which a user's run pays, reported apart, wall and CPU) against ``./scripts/gear plane`` end to end (start-up included) with
+   JIT compile, which a user's run pays, reported apart, wall and CPU) against
+   ``./scripts/gear plane`` end to end (start-up included) with
    ``--lyapunov 0 --set locate_contacts=false``, and numba with the two-trajectory λ₁ over the
    recorded window against the same command with its defaults (variational λ₁, contact location);
    each command also with ``--ensemble 1`` (cell by cell, the single-instance path);

@@ -87,7 +87,8 @@ def _how(workers: int | None) -> str:
             f"LocalCluster of {workers} workers, 1 thread each")
 
 
-def paper_strip(fmu: str, workers: int | None, rows: int, ensembles: tuple[int, ...] = (0, 1)) -> int:
+def paper_strip(fmu: str, workers: int | None, rows: int,
+                ensembles: tuple[int, ...] = (0, 1)) -> int:
     """The paper-resolution estimate: Fig. 5's Eₙ × ω plane at 150 cells along Eₙ and ``rows``
     cells along ω over the same ranges (every 150/rows-th row of the 150 × 150 plane, so its
     share of periodic and chaotic cells is the full plane's), 300 transient + 1000 recorded
@@ -120,7 +121,7 @@ def paper_strip(fmu: str, workers: int | None, rows: int, ensembles: tuple[int, 
         share = {c: float(np.mean(codes == CLASS_CODE[c])) for c in ("P", "QP", "chaos")}
         with_lle = float(np.mean(np.isfinite(ds["lle"].values)))
         print(f"  {label:<34} {wall:7.1f} s for {codes.size} cells -> 150 x 150 in "
-              f"{wall * 150 / rows / 60:5.1f} min (from its {cpu:.0f} CPU s on "
+              f"{wall * 150 / rows / 60:5.1f} min (from its {cpu:.1f} CPU s on "
               f"{_cores(workers)} busy cores: "
               f"{cpu * 150 / rows / _cores(workers) / 60:5.1f} min); "
               f"P {share['P']:.0%}, QP {share['QP']:.0%}, "

@@ -20,9 +20,10 @@ DESCRIPTION = (
     "cell centre START + (i + 0.5)(STOP - START)/N is simulated for --transient + --record mesh "
     "periods and classified from its Poincaré samples (Period-k, QP, chaos, unconverged, "
     "failed) with the largest Lyapunov exponent. Runs in this process on a thread per core, or "
-    "on dask.distributed (a LocalCluster of --workers processes, or --scheduler); finished blocks go to DIR/blocks as they complete, "
-    "so an interrupted plane continues with --resume. Writes DIR/plane.nc (xarray, NetCDF-4), "
-    "DIR/plane.csv (x,y,class,period,lle) and DIR/plane.png.")
+    "on dask.distributed (a LocalCluster of --workers processes, or --scheduler); finished "
+    "blocks go to DIR/blocks as they complete, so an interrupted plane continues with "
+    "--resume. Writes DIR/plane.nc (xarray, NetCDF-4), DIR/plane.csv (x,y,class,period,lle) "
+    "and DIR/plane.png.")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -43,7 +44,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="cells per task (default 1 x min(nx, 32)); part of the result for "
                         "--init continuation")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="existing dask scheduler, e.g. tcp://host:8786 (default: a LocalCluster)")
+                   help="existing dask scheduler, e.g. tcp://host:8786 (default: none)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="LocalCluster workers (default: no cluster, this process on a thread "
                         "per core, at most one per block; 0: serial, one thread)")
