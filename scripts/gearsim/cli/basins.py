@@ -52,11 +52,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--block", default=None, metavar="ROWSxCOLS",
                    help="cells per task (default 1 x min(nx, 32))")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="existing dask scheduler (default: a LocalCluster, or serial when "
-                        "that is faster)")
+                   help="existing dask scheduler (default: none, this process)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="LocalCluster workers (default: this machine's cores or serial; 0: "
-                        "serial)")
+                   help="LocalCluster workers (default: no cluster, this process on a thread "
+                        "per core, at most one per block; 0: serial, one thread)")
     p.add_argument("--resume", action="store_true",
                    help="keep the finished blocks of an interrupted run of the same map")
     p.add_argument("--lyapunov", type=int, choices=(0, 1, 2), default=2,
