@@ -61,7 +61,8 @@ def serial_is_faster(cells: int, periods_per_cell: int, *, lyapunov: bool,
     processes, the estimated serial seconds): serial takes T = cells · (periods with λ₁ /
     rate with λ₁ + the other periods / rate without), the cluster :data:`CLUSTER_START_S` +
     T / workers, so serial wins while T (1 − 1/workers) < :data:`CLUSTER_START_S`. The rates
-    are :data:`PERIODS_PER_S` (of ensemble members when ``ensemble``) scaled by 128 /
+    are :data:`PERIODS_PER_S` (of ensemble members when ``ensemble``: ensembles of at least
+    two registers' worth, 8 members, reach them) scaled by 128 /
     ``steps_per_period``; λ₁ is on for ``lyapunov_periods`` of each cell's periods (default:
     all of them when ``lyapunov``). (A plane on this machine needs no cluster at all:
     :func:`run_blocks_threads`; this is the estimate the progress line gives.)"""

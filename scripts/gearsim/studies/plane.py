@@ -253,7 +253,8 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
             seconds = serial_is_faster(ncells, spec.transient + spec.record,
                                        lyapunov=bool(spec.lyapunov), steps_per_period=spp,
                                        lyapunov_periods=min(spec.transient, LLE_WARMUP)
-                                       + spec.record, ensemble=ensemble_size(spec) > 1)[1]
+                                       + spec.record,
+                                       ensemble=min(ensemble_size(spec), ncells) >= 8)[1]
             auto = (f"serial (chosen: about {seconds:.2g} s in one process, "
                     f"{'one block' if len(pending) == 1 else 'one core'}; --workers N forces "
                     "one)")
