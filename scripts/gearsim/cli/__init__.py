@@ -26,6 +26,10 @@ from .common import checked_settings, describe_os_error, fmu_spec, internal_erro
 
 __all__ = ["main", "build_parser"]
 
+#: The commands that write an ``--out`` folder: each run holds the folder's lock
+#: (:mod:`gearsim.outlock`), so a second run into it refuses at once.
+LOCKED = ("sweep", "plane", "basins", "orbit", "continue", "curves", "paper", "couple")
+
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
@@ -81,6 +85,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                 # The default delta13 falls back to the FMU's first recorded variable.
                 extra = [getattr(args, "param", None), None if observe == "delta13" else observe]
                 args.settings = checked_settings(path, args.settings or {}, extra)
+            if args.command in LOCKED and getattr(args, "out", None):
+                from ..outlock import FolderBusy, out_lock
+
+                try:
+                    lock = out_lock(args.out, prog)
+                    lock.__enter__()
+                except FolderBusy as e:
+                    print(f"{prog}: --out {e}", file=sys.stderr)
+                    return EXIT_USAGE
+                try:
+                    return int(args.func(args) or 0)
+                finally:
+                    lock.__exit__(None, None, None)
             return int(args.func(args) or 0)
         except KeyboardInterrupt:
             print(f"{prog}: {stopped.reason or 'interrupted'}", file=sys.stderr)

@@ -64,6 +64,17 @@ def register(subparsers) -> argparse.ArgumentParser:
                         "(8 per lane: 32 with AVX2). Cells that cannot be "
                         "members (--init continuation, adaptive, energy_balance, axes that "
                         "change the mesh period within a block, ...) run one by one")
+    p.add_argument("--stability", action="store_true",
+                   help="for each periodic cell, Newton shooting from its end state onto its "
+                        "Period-k orbit (the FMU's monodromy) and the orbit's Floquet "
+                        "multipliers: cells with a multiplier outside the unit circle are "
+                        "flagged unstable (hatched in plane.png), Newton failures too; "
+                        "time excitation only")
+    p.add_argument("--stability-tol", type=float, default=1e-3, metavar="TOL",
+                   help="|μ| > 1 + TOL is unstable (default %(default)s)")
+    p.add_argument("--overlay", default=None, metavar="CURVES_CSV",
+                   help="draw the bifurcation curves of a curves.csv (./scripts/gear curves) "
+                        "over the cell map")
     p.add_argument("--eps1", type=float, default=1e-2,
                    help="periodicity tolerance (paper ε₁; default %(default)s)")
     p.add_argument("--eps2", type=float, default=1e-4,
@@ -95,7 +106,10 @@ def run(args: argparse.Namespace) -> int:
             block=args.block, eps1=args.eps1, eps2=args.eps2, kmax=args.kmax,
             keep_samples=args.keep_samples, progress=not args.no_progress, title=args.title,
             lyapunov_cells=args.lyapunov_cells, allow_large=getattr(args, "allow_large", False),
-            xarray=False, ensemble=args.ensemble)
+            xarray=False, ensemble=args.ensemble,
+            stability=getattr(args, "stability", False),
+            stability_tol=getattr(args, "stability_tol", 1e-3),
+            overlay=getattr(args, "overlay", None))
     except UsageError:
         raise  # one line, exit status 2 (gearsim.cli.main)
     except (ValueError, FileNotFoundError) as exc:
@@ -114,5 +128,14 @@ def summary(ds, out: str | os.PathLike) -> str:
     cat = ds["category"].values
     counts = np.bincount(cat.ravel(), minlength=len(CATEGORY_NAMES))
     parts = ", ".join(f"{CATEGORY_NAMES[i]} {counts[i]}" for i in range(len(counts)) if counts[i])
-    return (f"plane {ds.attrs['x_axis']} x {ds.attrs['y_axis']}: {parts}\n"
+    stab = ""
+    if "stability" in ds:
+        from ..compute.stability import stability_counts
+
+        c = stability_counts(ds["stability"].values)
+        stab = (f"\nstability of the periodic cells (|μ| > 1 + {ds.attrs['stability_tol']:g} "
+                f"unstable): stable {c['stable']}, unstable {c['unstable']}, Newton failed "
+                f"{c['newton_failed']}" + (f", no end state {c['no_state']}"
+                                            if c["no_state"] else ""))
+    return (f"plane {ds.attrs['x_axis']} x {ds.attrs['y_axis']}: {parts}{stab}\n"
             f"wrote {out / 'plane.nc'}, {out / 'plane.csv'}, {out / 'plane.png'}")

@@ -266,6 +266,12 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
 
     done = [False] * n
     members = 0
+    # Floquet multipliers of the periodic cells (spec.stability): the end states the cell
+    # path leaves, by cell index (gearsim.compute.stability).
+    stability = None
+    if getattr(spec, "stability", False):
+        from . import stability
+    ends: dict[int, np.ndarray] = {}
     for group in _ensemble_groups(spec, blob, cells, cell_values, settings, switchable):
         from .ensemble import run_members
 
@@ -296,13 +302,17 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
         try:
             if spec.init == "fixed":
                 fresh = True
+            inst = fmu
             samples, exponent, win, result = _run_cell(fmu, lazy, values, fresh, settings,
                                                        switchable, classify)
             if two_pass and result.cls != "P":
                 # Not periodic: λ₁ tells QP from chaos; same fixed start, same trajectory.
+                inst = _worker_fmu(spec, blob)
                 samples, exponent, win, result = _run_cell(
-                    _worker_fmu(spec, blob), spec, values, True, settings, False, classify)
+                    inst, spec, values, True, settings, False, classify)
             fresh = not store(k, samples, exponent, win, result)
+            if stability and codes[k] == CLASS_CODE["P"]:
+                ends[k] = stability.end_state(inst)  # the cell's own end state
         except Exception as exc:  # noqa: BLE001 - a failed cell never aborts the plane
             store_failure(k, failure_message(exc))
             fresh = True
@@ -313,7 +323,7 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
     for k, s in enumerate(kept):
         if s is not None and len(s):
             samples_out[k, keep - len(s):, :] = s[:, :ncols]
-    return {
+    result = {
         "block": block.id,
         "iy": np.array([c[0] for c in cells], dtype=np.int32),
         "ix": np.array([c[1] for c in cells], dtype=np.int32),
@@ -330,6 +340,11 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
         "spec": spec.digest(),
         "members": members,
     }
+    if stability is not None:
+        result.update(stability.block_stability(
+            spec, blob, cells, cell_values, codes, period, ends, samples_out, LLE_WARMUP,
+            lambda: _worker_fmu(spec, blob, lyapunov=0)))
+    return result
 
 
 def ensemble_size(spec: PlaneSpec) -> int:

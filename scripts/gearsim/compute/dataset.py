@@ -121,6 +121,7 @@ def assemble_data(spec: PlaneSpec, blocks: Sequence[Block],
         message[iy, ix] = [str(m) for m in res["message"]]
         detail[iy, ix] = [str(d) for d in res["detail"]]
     category = np.vectorize(category_of, otypes=[np.int16])(codes, period)
+    stab_vars = _stability_vars(spec, blocks, results, (ny, nx)) if spec.stability else {}
 
     settings = dict(spec.settings)
     attrs: dict[str, Any] = {
@@ -158,6 +159,12 @@ def assemble_data(spec: PlaneSpec, blocks: Sequence[Block],
     }
     for k, v in settings.items():
         attrs[f"set_{k}"] = int(v) if isinstance(v, bool) else v
+    if spec.stability:
+        from .stability import STABILITY_NAMES, stability_counts
+
+        attrs["stability_tol"] = spec.stability_tol
+        attrs["stability_legend"] = " ".join(f"{i}={c}" for i, c in enumerate(STABILITY_NAMES))
+        attrs["stability_counts"] = json.dumps(stability_counts(stab_vars["stability"].values))
     if wall is not None:
         attrs["wall_seconds_last_run"] = round(wall, 3)
     if cluster is not None:
@@ -195,6 +202,7 @@ def assemble_data(spec: PlaneSpec, blocks: Sequence[Block],
             "message": V(dims, message, {"long_name": "failure message ('' when the cell ran)"}),
             "detail": V(dims, detail, {"long_name": "classification detail"}),
             "seconds": V(dims, seconds, {"long_name": "compute time of the cell", "units": "s"}),
+            **stab_vars,
         },
         coords={
             "x": V(("x",), spec.x.centres, {"long_name": spec.x.name, "axis": spec.x.text(),
@@ -207,6 +215,59 @@ def assemble_data(spec: PlaneSpec, blocks: Sequence[Block],
         },
         attrs=attrs,
     )
+
+
+def _stability_vars(spec: PlaneSpec, blocks: Sequence[Block],
+                    results: Mapping[int, dict[str, Any]], shape: tuple[int, int]
+                    ) -> dict[str, PlaneVariable]:
+    """The variables of ``--stability`` (:mod:`gearsim.compute.stability`); a block without
+    them (its task died: every cell failed) leaves its cells at ``none``."""
+    from .stability import STABILITY_NAMES
+
+    stab = np.zeros(shape, dtype=np.int8)
+    top = np.full(shape, np.nan)
+    mre = np.full(shape, np.nan)
+    mim = np.full(shape, np.nan)
+    iters = np.zeros(shape, dtype=np.int16)
+    secs = np.zeros(shape)
+    detail = np.full(shape, "", dtype=object)
+    for b in blocks:
+        res = results[b.id]
+        if "stability" not in res:
+            continue
+        iy, ix = res["iy"], res["ix"]
+        stab[iy, ix] = res["stability"]
+        top[iy, ix] = res["max_multiplier"]
+        mre[iy, ix] = res["multiplier_re"]
+        mim[iy, ix] = res["multiplier_im"]
+        iters[iy, ix] = res["newton_iterations"]
+        secs[iy, ix] = res["stability_seconds"]
+        detail[iy, ix] = [str(d) for d in res["stability_detail"]]
+    dims = ("y", "x")
+    V = PlaneVariable
+    return {
+        "stability": V(dims, stab, {
+            "long_name": "Floquet stability of a periodic cell's orbit (Newton shooting from "
+                         "its end state)",
+            "flag_values": np.arange(len(STABILITY_NAMES), dtype=np.int8),
+            "flag_meanings": " ".join(STABILITY_NAMES),
+            "comment": f"unstable: some |multiplier| > 1 + {spec.stability_tol:g}; none: not "
+                       "a periodic cell"}),
+        "max_multiplier": V(dims, top, {
+            "long_name": "largest modulus of the orbit's Floquet multipliers",
+            "comment": "NaN where not periodic or where Newton failed"}),
+        "multiplier_re": V(dims, mre, {"long_name": "leading Floquet multiplier, real part"}),
+        "multiplier_im": V(dims, mim, {"long_name": "leading Floquet multiplier, imaginary "
+                                                    "part"}),
+        "newton_iterations": V(dims, iters, {"long_name": "Newton iterations from the cell's "
+                                                          "end state"}),
+        "stability_detail": V(dims, detail, {"long_name": "the shooting's result or why it "
+                                                          "failed"}),
+        "stability_seconds": V(dims, secs, {"long_name": "time of the cell's shooting "
+                                                         "(a rerun of the trajectory for an "
+                                                         "ensemble member included)",
+                                            "units": "s"}),
+    }
 
 
 def sweep_dataset(points: Sequence[Any], *, param: str, columns: Sequence[str | None],

@@ -205,6 +205,10 @@ class PlaneSpec:
     #: Largest ensemble of cells per FMU instance (0: chosen for this CPU, 1: cell by cell);
     #: not part of the result (members give the bits of single cells), so not of the key.
     ensemble: int = 0
+    #: Newton shooting and Floquet multipliers for the periodic cells
+    #: (:mod:`gearsim.compute.stability`), and the tolerance beyond the unit circle.
+    stability: bool = False
+    stability_tol: float = 1e-3
 
     def key(self) -> dict[str, Any]:
         """The settings that must match for a resumed plane (the FMU by content, not path,
@@ -219,6 +223,9 @@ class PlaneSpec:
         if self.kind == "plane":
             d.pop("kind")
         d.pop("ensemble")
+        if not self.stability:  # a plane without it keeps the settings hash it always had
+            d.pop("stability")
+            d.pop("stability_tol")
         d["x"] = self.x.text()
         d["y"] = self.y.text()
         d["settings"] = {k: v for k, v in self.settings}

@@ -56,6 +56,7 @@ def draw_plane(ax, ds, *, title: str | None = None, legend: bool = True,
         ms = max(1.0, min(2.5, 90.0 / max(xa.n, ya.n)))
         ax.plot(ds["x"].values[xx], ds["y"].values[yy], "o", color="white", ms=ms, mew=0,
                 ls="none", alpha=0.9)
+    flagged = _stability_marks(ax, ds, xa, ya)
     ax.set_xlim(min(xa.start, xa.stop), max(xa.start, xa.stop))
     ax.set_ylim(min(ya.start, ya.stop), max(ya.start, ya.stop))
     if xa.start > xa.stop:
@@ -81,6 +82,7 @@ def draw_plane(ax, ds, *, title: str | None = None, legend: bool = True,
             handles.append(Line2D([], [], ls="none", marker="o", color="white", mec="0.3",
                                   mew=0.5, ms=3.5,
                                   label=f"P with λ₁ > {LLE_TOL:g}  ({int(unstable.sum())})"))
+        handles.extend(flagged)
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
                   fontsize=fontsize, title=f"{xa.n} × {ya.n} cells", title_fontsize=fontsize,
                   handlelength=1.2, handleheight=1.2)
@@ -99,8 +101,51 @@ def draw_plane(ax, ds, *, title: str | None = None, legend: bool = True,
         ax.set_title(text, fontsize=fontsize)
 
 
-def plot_plane(ds, path: str | os.PathLike, *, title: str | None = None) -> None:
-    """Write ``path`` (PNG): the cell map of ``ds`` (a plane Dataset or its folder).
+#: Hatching of the cells ``--stability`` flags: (stability name, hatch, edge colour, label).
+STABILITY_HATCHES = (("unstable", "////", "black", "P, unstable orbit (|μ| > 1 + {tol:g})"),
+                     ("newton_failed", "xxxx", "tab:red", "P, Newton failed"),
+                     ("no_state", "xxxx", "tab:red", "P, no end state"))
+
+
+def _stability_marks(ax, ds, xa: Axis, ya: Axis) -> list:
+    """Hatch the periodic cells whose orbit ``--stability`` found unstable (and those
+    where Newton failed) and return their legend handles (none without ``stability``)."""
+    if "stability" not in ds:
+        return []
+    from matplotlib.patches import Patch, Rectangle
+
+    from ..compute.stability import STABILITY_CODE
+
+    stab = ds["stability"].values.astype(int)
+    tol = float(ds.attrs.get("stability_tol", 1e-3))
+    handles = []
+    for name, hatch, colour, label in STABILITY_HATCHES:
+        yy, xx = np.nonzero(stab == STABILITY_CODE[name])
+        if not len(yy):
+            continue
+        for iy, ix in zip(yy, xx):
+            x0, x1 = sorted((xa.edges[ix], xa.edges[ix + 1]))
+            y0, y1 = sorted((ya.edges[iy], ya.edges[iy + 1]))
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, hatch=hatch,
+                                   edgecolor=colour, linewidth=0.0, zorder=3))
+        handles.append(Patch(facecolor="white", edgecolor=colour, hatch=hatch, linewidth=0.5,
+                             label=f"{label.format(tol=tol)}  ({len(yy)})"))
+    return handles
+
+
+def _overlay(ax, ds, overlay) -> None:
+    """The bifurcation curves of a ``curves.csv`` (:func:`gearsim.plot.curves.draw_curves`)
+    over the cell map, swapped when the curves run the other way round."""
+    from ..plot.curves import draw_curves, overlay_axes
+
+    swap = overlay_axes(overlay, ds.attrs["x_name"], ds.attrs["y_name"])
+    draw_curves(ax, overlay, swap=swap, legend_loc="lower left")
+
+
+def plot_plane(ds, path: str | os.PathLike, *, title: str | None = None,
+               overlay: str | os.PathLike | None = None) -> None:
+    """Write ``path`` (PNG): the cell map of ``ds`` (a plane Dataset or its folder), with
+    the curves of the ``curves.csv`` file ``overlay`` drawn over it if given.
 
     Drawn on a bare ``matplotlib.figure.Figure`` (its own Agg canvas), without pyplot: the
     figure is the same, and a command that only writes it does not import pyplot's GUI
@@ -110,6 +155,10 @@ def plot_plane(ds, path: str | os.PathLike, *, title: str | None = None) -> None
     path = pathlib.Path(path)
     fig = Figure(figsize=(7.8, 5.6), dpi=130)
     ax = fig.subplots()
+    if isinstance(ds, (str, os.PathLike)):
+        ds = load_plane(ds)
     draw_plane(ax, ds, title=title)
+    if overlay is not None:
+        _overlay(ax, ds, overlay)
     fig.tight_layout()
     atomic.save_figure(fig, path)

@@ -1,7 +1,9 @@
 """The files of an assembled parameter plane: ``plane.nc`` (the xarray Dataset in NetCDF-4:
 coordinates ``x``, ``y`` the cell centres; ``class``, ``category``, ``period``, ``lle``,
 ``samples`` the last ``keep_samples`` Poincaré samples, ``message``, ``detail``, ``seconds``;
-every setting as an attribute) and ``plane.csv`` (``x,y,class,period,lle``, one row per cell).
+every setting as an attribute; with ``--stability`` also ``stability``, ``max_multiplier`` …)
+and ``plane.csv`` (``x,y,class,period,lle``, one row per cell; with ``--stability`` also
+``stability,max_multiplier``).
 A plane given as a :class:`gearsim.compute.dataset.PlaneData` is written through netCDF4
 alone, without xarray; xarray is imported when a Dataset is written or read, not before.
 """
@@ -106,15 +108,26 @@ def write_csv(ds, path: str | os.PathLike) -> None:
     period = ds["period"].values
     lle = ds["lle"].values
     xs, ys = ds["x"].values, ds["y"].values
+    # With --stability: the orbit's stability and its largest |multiplier| (empty: none).
+    stab = ds["stability"].values if "stability" in ds else None
+    if stab is not None:
+        from ..compute.stability import STABILITY_NAMES
+
+        top = ds["max_multiplier"].values
     with atomic.atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["x", "y", "class", "period", "lle"])
+        w.writerow(["x", "y", "class", "period", "lle"]
+                   + (["stability", "max_multiplier"] if stab is not None else []))
         for iy, yv in enumerate(ys):
             for ix, xv in enumerate(xs):
                 name = CLASSES[int(codes[iy, ix])]
-                w.writerow([repr(float(xv)), repr(float(yv)), name,
-                            int(period[iy, ix]) if name == "P" else "",
-                            _num(float(lle[iy, ix]))])
+                row = [repr(float(xv)), repr(float(yv)), name,
+                       int(period[iy, ix]) if name == "P" else "", _num(float(lle[iy, ix]))]
+                if stab is not None:
+                    code = int(stab[iy, ix])
+                    row += [STABILITY_NAMES[code] if code else "",
+                            _num(float(top[iy, ix])) if code else ""]
+                w.writerow(row)
 
 
 def load_plane(out: str | os.PathLike):

@@ -83,6 +83,13 @@ def _attractors(csv_path: pathlib.Path) -> tuple[int, str]:
     return total, "; ".join(parts)
 
 
+def _bifurcations(csv_path: pathlib.Path) -> list[tuple[str, str, str]]:
+    """(type, value, period) of each event of a continuation's bifurcations.csv."""
+    with csv_path.open(newline="") as f:
+        return [(r.get("type", ""), r.get("value", ""), r.get("period", ""))
+                for r in csv.DictReader(f)]
+
+
 def _summary(out: pathlib.Path) -> list[str]:
     """The class counts of every sweep (summary.csv) and plane (plane.csv) under ``out``, as
     an HTML table."""
@@ -101,6 +108,14 @@ def _summary(out: pathlib.Path) -> list[str]:
         cells, text = _attractors(path)
         rows.append(f"<tr><td><a href='#{rel}'>{rel}</a></td><td>basins (attractors)</td>"
                     f"<td>{cells}</td><td>{html.escape(text)}</td></tr>")
+    for path in sorted(out.rglob("bifurcations.csv")):
+        rel = html.escape(str(path.parent.relative_to(out)))
+        events = _bifurcations(path)
+        kinds = Counter(e[0] for e in events)
+        rows.append(f"<tr><td><a href='#{rel}'>{rel}</a></td><td>continuation (bifurcations)"
+                    f"</td><td>{len(events)}</td><td>"
+                    f"{html.escape(', '.join(f'{k}: {n}' for k, n in sorted(kinds.items())))}"
+                    "</td></tr>")
     if not rows:
         return []
     return ["<h2>Class counts</h2>",
@@ -130,6 +145,11 @@ def write_index(out: pathlib.Path, title: str = "CombiningGear results") -> path
         for name in ("summary.csv", "plane.csv"):
             if (folder / name).exists():
                 parts.append(f"<p><b>{name}</b>: {html.escape(_counts(folder / name))}</p>")
+        if (folder / "bifurcations.csv").exists():
+            items = "; ".join(f"{t} at {float(v):.6g} (Period-{k})"
+                              for t, v, k in _bifurcations(folder / "bifurcations.csv"))
+            parts.append(f"<p><b>bifurcations.csv</b>: {html.escape(items or 'none found')}"
+                         "</p>")
         if (folder / "attractors.csv").exists():
             text = _attractors(folder / "attractors.csv")[1]
             parts.append(f"<p><b>attractors.csv</b>: {html.escape(text)}</p>")

@@ -87,15 +87,31 @@ class _FigureImport:
 class _Progress:
     """Cells done, rate and time left on stderr (tqdm)."""
 
-    def __init__(self, total: int, done: int, enabled: bool, desc: str = "plane") -> None:
+    def __init__(self, total: int, done: int, enabled: bool, desc: str = "plane",
+                 results: Mapping[int, Any] | None = None) -> None:
         from tqdm import tqdm
+
+        #: The finished blocks (``--stability``: their unstable and failed cells are counted
+        #: in the bar).
+        self.results = results
 
         self.bar = tqdm(total=total, initial=done, unit="cell", desc=desc, file=sys.stderr,
                         disable=not enabled, dynamic_ncols=True, smoothing=0.1,
                         bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} cells "
-                                   "[{elapsed}<{remaining}, {rate_fmt}]")
+                                   "[{elapsed}<{remaining}, {rate_fmt}{postfix}]")
 
     def update(self, n: int) -> None:
+        if self.results is not None:
+            from ..compute.stability import STABILITY_CODE
+
+            counts = {"unstable": 0, "newton_failed": 0}
+            for res in self.results.values():
+                stab = res.get("stability")
+                if stab is not None:
+                    for name in counts:
+                        counts[name] += int((stab == STABILITY_CODE[name]).sum())
+            self.bar.set_postfix_str(f"P unstable {counts['unstable']}, Newton failed "
+                                     f"{counts['newton_failed']}", refresh=False)
         self.bar.update(n)
 
     def close(self) -> None:
@@ -123,7 +139,9 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
               kmax: int = 64, keep_samples: int = DEFAULT_KEEP_SAMPLES, progress: bool = True,
               figure: bool = True, title: str | None = None,
               attrs: Mapping[str, Any] | None = None, lyapunov_cells: str = "all",
-              allow_large: bool = False, xarray: bool = True, ensemble: int = 0):
+              allow_large: bool = False, xarray: bool = True, ensemble: int = 0,
+              stability: bool = False, stability_tol: float = 1e-3,
+              overlay: str | os.PathLike | None = None):
     """run_plane(fmu, x, y; transient, record, settings, init, ...) -> xarray.Dataset
 
     Cell map of the parameter plane ``x × y`` (each ``"NAME:START:STOP:N"``, an :class:`Axis`
@@ -160,6 +178,11 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
             imported (the command line's way: it only needs the files and a summary).
         ensemble=0: at most this many cells per FMU instance as ensemble members (same
             results; 1: cell by cell; 0: chosen for this CPU, see :mod:`gearsim.compute.cells`).
+        stability=False: Newton shooting from every periodic cell's end state onto its
+            Period-k orbit and its Floquet multipliers; cells with some |μ| > 1 +
+            ``stability_tol`` are ``unstable``, those where Newton fails ``newton_failed``
+            (:mod:`gearsim.compute.stability`; variables ``stability``, ``max_multiplier`` …).
+        overlay=None: a ``curves.csv`` of ``gear curves`` drawn over ``plane.png``.
 
     Every input is checked before anything is written (:func:`gearsim.validate.check_plane`;
     a refusal is a :class:`gearsim.settings.UsageError`).
@@ -191,17 +214,27 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
         settings=tuple(sorted(settings.items())),
         init=init, block_rows=rows, block_cols=cols, lyapunov=int(lyapunov), observe=observe,
         eps1=float(eps1), eps2=float(eps2), kmax=int(kmax), keep_samples=int(keep_samples),
-        lyapunov_cells=lyapunov_cells, ensemble=int(ensemble))
+        lyapunov_cells=lyapunov_cells, ensemble=int(ensemble), stability=bool(stability),
+        stability_tol=float(stability_tol))
     if lyapunov_cells not in ("all", "aperiodic"):
         raise ValueError(f"lyapunov_cells {lyapunov_cells!r}: expected 'all' or 'aperiodic'")
     check_names(md, spec)
+    if overlay is not None:
+        from ..plot.curves import check_overlay
+
+        check_overlay(overlay, xa.name, ya.name)
+    if stability:
+        from ..compute.stability import check_stability
+
+        check_stability(path, md, settings, spec.cell_values(0, 0), tol=stability_tol)
 
     # An existing cluster is checked (reachable, workers that import the harness) before
     # anything is written.
     session = connect(scheduler, path) if scheduler is not None else None
     try:
         plane = _run(spec, md, settings, xa, ya, rows, cols, pathlib.Path(out), path, resume,
-                     workers, scheduler, session, progress, figure, title, attrs)
+                     workers, scheduler, session, progress, figure, title, attrs,
+                     overlay=overlay)
     finally:
         if session is not None:
             with contextlib.suppress(Exception):
@@ -210,7 +243,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
 
 
 def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, scheduler, session,
-         progress, figure, title, attrs, finish=None, label="plane"):
+         progress, figure, title, attrs, finish=None, label="plane", overlay=None):
     """The plane once its inputs are checked (:func:`run_plane`). ``finish(ds) -> ds``, if
     given, writes the results instead of :func:`write_outputs` (before the block store is
     committed; a basin map's files, :mod:`gearsim.studies.basins`); ``label`` names the run in
@@ -243,7 +276,7 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
             if progress:
                 print(f"{label}: {sum(b.size for b in pending)} cells, {auto}", file=sys.stderr)
     bar = _Progress(xa.n * ya.n, sum(b.size for b in blocks if b.id in results), progress,
-                    desc=label)
+                    desc=label, results=results if spec.stability else None)
     # Serial only: on a cluster this thread would import dask meanwhile.
     serial_here = workers == 0 and scheduler is None
     prefetch = _FigureImport() if figure and pending and serial_here else None
@@ -279,7 +312,7 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
                                  "cells_computed_last_run": sum(b.size for b in pending),
                                  **(attrs or {})})
     if finish is None:
-        write_outputs(plane, out, figure=figure, title=title)
+        write_outputs(plane, out, figure=figure, title=title, overlay=overlay)
     else:
         plane = finish(plane.to_xarray())
     store.commit()
@@ -287,7 +320,7 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
 
 
 def write_outputs(ds, out: str | os.PathLike, *, figure: bool = True,
-                  title: str | None = None) -> None:
+                  title: str | None = None, overlay: str | os.PathLike | None = None) -> None:
     """``plane.nc``, ``plane.csv`` and (``figure``) ``plane.png`` in ``out`` (``ds``: an
     xarray Dataset or a :class:`gearsim.compute.dataset.PlaneData`)."""
     out = pathlib.Path(out)
@@ -296,4 +329,4 @@ def write_outputs(ds, out: str | os.PathLike, *, figure: bool = True,
     if figure:
         from ..plot.plane import plot_plane
 
-        plot_plane(ds, out / "plane.png", title=title)
+        plot_plane(ds, out / "plane.png", title=title, overlay=overlay)
