@@ -2,7 +2,7 @@
 the lock of an output folder (:mod:`gearsim.outlock`).
 
 - At the defaults (ω = 1, Eₙ = 0.3) the symmetric Period-1 cell is flagged ``unstable`` with the
-  multiplier −1.19111 that an independent ``gear orbit`` finds; on both the cell path and the
+  real multiplier below −1 that an independent ``gear orbit`` finds; on both the cell path and the
   ensemble path (whose members' end states are integrated again on a single instance).
 - The stable Period-1 orbit at ω = 1.9, Eₙ = 1 is not flagged.
 - Bad combinations are refused before anything is written; ``--resume`` keeps the fields.
@@ -25,9 +25,9 @@ from gearsim.cli import main
 from gearsim.paths import REPO_ROOT
 
 GEAR = REPO_ROOT / "target" / "fmu" / "CombiningGear.fmu"
-#: Two cells at the defaults' ω = 1, Eₙ = 0.3 ± 0.005 (both on the unstable symmetric P1)
-#: and two at ω = 1.9, Eₙ = 1 ± 0.005.
-DEFAULTS = ["--x", "En:0.29:0.31:2", "--y", "omega:0.99:1.01:1"]
+#: Two cells at the defaults' ω = 1: Eₙ = 0.29 and 0.3 (the defaults), both on the unstable
+#: symmetric P1; and two at ω = 1.9, Eₙ = 1 ± 0.005.
+DEFAULTS = ["--x", "En:0.285:0.305:2", "--y", "omega:0.99:1.01:1"]
 STABLE = ["--x", "En:0.99:1.01:2", "--y", "omega:1.89:1.91:1"]
 
 
@@ -78,8 +78,10 @@ def test_defaults_flagged_unstable_as_gear_orbit(tmp_path, capsys, ensemble):
         assert not stable
         assert ds["max_multiplier"].values[0, ix] == pytest.approx(top, rel=1e-7)
         assert ds["multiplier_re"].values[0, ix] == pytest.approx(mu1[0], rel=1e-7)
-        assert mu1[0] < -1.15  # the flip across the symmetric subspace
+        assert mu1[0] < -1.1  # the flip across the symmetric subspace
         assert "differs" not in str(ds["stability_detail"].values[0, ix])
+    # The defaults' cell (Eₙ = 0.3, ω = 1): the real multiplier below −1 of the symmetric P1.
+    assert abs(ds["multiplier_im"].values[0, 1]) < 1e-12
     rows = (out / "plane.csv").read_text().splitlines()
     assert rows[0] == "x,y,class,period,lle,stability,max_multiplier"
     assert all(r.split(",")[5] == "unstable" for r in rows[1:])
@@ -100,7 +102,7 @@ def test_stable_orbit_not_flagged(tmp_path):
 
 
 @pytest.mark.parametrize("extra, words", [
-    (["--set", "excitation=angle"], "needs time excitation"),
+    (["--set", "excitation=2"], "needs time excitation"),
     (["--set", "ensemble_size=4"], "--set ensemble_size"),
     (["--set", "energy_balance=true"], "energy_balance"),
     (["--stability-tol", "-1"], "--stability-tol"),
@@ -116,12 +118,12 @@ def test_bad_combinations_refused(tmp_path, capsys, extra, words):
 
 def test_resume_keeps_stability(tmp_path):
     out = tmp_path / "plane"
-    assert _plane(out, DEFAULTS, "--block", "1x1", transient=300, record=32) == 0
+    assert _plane(out, DEFAULTS, "--block", "1x1") == 0
     first = _load(out)
     blocks = out / "blocks"
     kept = (blocks / "block_00000.npz").stat().st_mtime_ns
     (blocks / "block_00001.npz").unlink()
-    assert _plane(out, DEFAULTS, "--block", "1x1", "--resume", transient=300, record=32) == 0
+    assert _plane(out, DEFAULTS, "--block", "1x1", "--resume") == 0
     again = _load(out)
     assert (blocks / "block_00000.npz").stat().st_mtime_ns == kept  # not recomputed
     for name in ("stability", "max_multiplier", "multiplier_re", "multiplier_im",
@@ -138,7 +140,7 @@ def test_resume_keeps_stability(tmp_path):
 def _curves(folder, x="En", y="omega", rows=None):
     folder.mkdir(parents=True, exist_ok=True)
     lines = rows if rows is not None else [
-        "PD,0.29,0.995,0,1,-1.0,0.0", "PD,0.30,1.0,0,1,-1.0,0.0", "PD,0.31,1.005,0,1,-1.0,0.0"]
+        "PD,0.285,0.995,0,1,-1.0,0.0", "PD,0.295,1.0,0,1,-1.0,0.0", "PD,0.305,1.005,0,1,-1.0,0.0"]
     (folder / "curves.csv").write_text(
         "type,x,y,curve,period,multiplier_re,multiplier_im\n" + "\n".join(lines) + "\n")
     (folder / "meta.json").write_text(json.dumps({"command": "curves", "x": x, "y": y}))

@@ -97,8 +97,8 @@ def check_stability(fmu_path, md, settings: Mapping[str, Any], corner: Mapping[s
         raise ValueError(f"--stability-tol {tol!r}: a number in [0, 1) (|μ| > 1 + tol is "
                          "unstable)")
     names = {v.name: v for v in md.modelVariables}
-    exc = str(settings.get("excitation", "time")).strip().lower()
-    if exc not in ("0", "time"):
+    exc = str(settings.get("excitation", 1)).strip().lower()
+    if exc not in ("1", "1.0", "time"):  # 1 time excitation, 2 angle excitation
         raise ValueError("--stability: needs time excitation (with excitation = angle the mesh "
                          "period follows the state, so k mesh periods from t = 0 are not a "
                          "Poincaré section and there is no monodromy); drop --set excitation "
