@@ -4,8 +4,10 @@ Writes ``OUT/index.html`` linking every figure found under ``OUT`` (``*.png``, n
 first: the main job's sweep and plane, then anything else), each with the settings of its
 ``meta.json`` or the plane store's attributes when present and, for sweeps and planes, the
 class counts of its ``summary.csv`` / ``plane.csv`` (a basin map: its attractors, from
-``attractors.csv``); at the top, a table of the class counts of every sweep (per direction)
-and plane and of the attractors of every basin map. Self-contained, no network resources.
+``attractors.csv``; a continuation: its bifurcations, from ``bifurcations.csv``); at the top,
+a table of the class counts of every sweep (per direction) and plane, of the attractors of
+every basin map and of the bifurcations of every continuation by type. Self-contained, no
+network resources.
 """
 
 from __future__ import annotations
