@@ -327,9 +327,12 @@ def _run_blocks(spec, pending, store, results, bar, workers, scheduler, path, se
     by_key = {}
     futures = []
     try:
+        task = compute_block
+        if getattr(spec, "stability", False):  # the block and its periodic cells' orbits
+            from .orbits.floquet import compute_block_stability as task
         with watch:
             for b in pending:
-                fut = client.submit(compute_block, spec, b, blob,
+                fut = client.submit(task, spec, b, blob,
                                     key=f"plane-{token}-{b.id:05d}", pure=False, retries=1)
                 by_key[fut.key] = b
                 futures.append(fut)

@@ -1,15 +1,16 @@
-"""One run per output folder: an exclusive ``flock`` on ``DIR/.gear.lock`` held for the run.
+"""One run per output folder: an exclusive ``flock`` on the ``--out`` folder, held for the run.
 
 Two runs of the harness into the same ``--out`` folder at once would interleave their files
 (blocks of two planes, ``.part`` rows of two branches). Every command that writes a folder
 takes this lock after its inputs are checked and before it writes anything; a second run finds
-it held and refuses at once with the folder and the first run's pid and command (written into
-the lock file), changing nothing. The lock is the kernel's (``flock``, released when the process
-ends however it ends, kill -9 included), so a lock file left by a killed run is simply taken
-by the next one. The file is removed when the run ends (after the removal nobody can take the
-stale inode: a taker checks that the path still names the file it locked), and a folder the
-lock created for a run that wrote nothing is removed with it, so a refused run leaves the
-folder as it was.
+it held and refuses at once, naming the folder and the first run's pid and command line, and
+changes nothing. The lock is taken on the folder itself (``flock`` on its directory
+descriptor), not on a file in it: the kernel releases it when the process ends however it ends
+(kill -9 included), and nothing is left behind in the folder, which therefore holds only the
+command's own files. The holder's pid is the kernel's record of the lock (``/proc/locks``,
+matched by the folder's device and inode), its command line ``/proc/PID/cmdline``. A folder the
+lock created for a run that wrote nothing is removed when the run ends, so a refused run
+leaves the file system as it was.
 """
 
 from __future__ import annotations
@@ -19,18 +20,13 @@ import errno
 import fcntl
 import os
 import pathlib
-import sys
-import time
 from typing import Iterator
 
-__all__ = ["LOCK_NAME", "FolderBusy", "out_lock"]
-
-#: The lock file's name in the folder (the destination checks count it as the command's own).
-LOCK_NAME = ".gear.lock"
+__all__ = ["FolderBusy", "out_lock", "holder"]
 
 
 class FolderBusy(RuntimeError):
-    """Another run holds the folder's lock (``pid``, ``command`` as it wrote them)."""
+    """Another run holds the folder's lock (``pid`` and ``command`` as the kernel says)."""
 
     def __init__(self, folder: pathlib.Path, pid: int | None, command: str) -> None:
         self.folder, self.pid, self.command = folder, pid, command
@@ -40,62 +36,71 @@ class FolderBusy(RuntimeError):
                          "--out (nothing was changed)")
 
 
-def _holder(fd: int) -> tuple[int | None, str]:
-    """The pid and command the holder wrote (it writes them right after locking)."""
-    for _ in range(20):
+def holder(folder: str | os.PathLike) -> tuple[int | None, str]:
+    """(pid, command line) of the process holding an exclusive flock on ``folder`` (None, ""
+    if none is found: no such lock, or no ``/proc``)."""
+    try:
+        st = os.stat(folder)
+        with open("/proc/locks", encoding="ascii", errors="replace") as f:
+            lines = f.read().splitlines()
+    except OSError:
+        return None, ""
+    want = (os.major(st.st_dev), os.minor(st.st_dev), st.st_ino)
+    for line in lines:
+        parts = line.split()
+        # "1: FLOCK  ADVISORY  WRITE 1234 fe:00:7106257 0 EOF" ("->" marks a waiter)
+        if len(parts) < 6 or parts[1] != "FLOCK" or "->" in parts:
+            continue
         try:
-            text = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip()
-        except OSError:
-            text = ""
-        if text:
-            head, _, cmd = text.partition(" ")
+            major, minor, ino = parts[5].split(":")
+            got = (int(major, 16), int(minor, 16), int(ino))
+            pid = int(parts[4])
+        except ValueError:
+            continue
+        if got == want:
             try:
-                return int(head), cmd.strip()
-            except ValueError:
-                return None, text
-        time.sleep(0.01)
+                with open(f"/proc/{pid}/cmdline", "rb") as f:
+                    argv = f.read().split(b"\0")
+                command = " ".join(a.decode("utf-8", "replace") for a in argv if a)
+            except OSError:
+                command = ""
+            return pid, command
     return None, ""
 
 
 @contextlib.contextmanager
-def out_lock(folder: str | os.PathLike, command: str = "") -> Iterator[pathlib.Path]:
+def out_lock(folder: str | os.PathLike) -> Iterator[pathlib.Path]:
     """Hold ``folder``'s lock (creating the folder if needed) for the ``with`` block; raises
     :class:`FolderBusy` at once if another run holds it."""
     folder = pathlib.Path(folder)
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / LOCK_NAME
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            pid, cmd = _holder(fd) if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN) else (None, "")
-            os.close(fd)
-            if e.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
-                raise
-            if created:
-                with contextlib.suppress(OSError):
-                    folder.rmdir()
-            raise FolderBusy(folder, pid, cmd) from None
-        # The holder before us may have removed the file after we opened it: lock the file
-        # the path names now.
-        try:
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
     try:
-        os.ftruncate(fd, 0)
-        line = f"{os.getpid()} {command or ' '.join(sys.argv[:2])}\n"
-        os.pwrite(fd, line.encode(), 0)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as e:
+        os.close(fd)
+        if e.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+            raise
+        pid, command = holder(folder)
+        raise FolderBusy(folder, pid, _short(command)) from None
+    try:
         yield folder
     finally:
-        with contextlib.suppress(OSError):
-            os.unlink(path)  # while still locked: the next run creates a fresh file
-        os.close(fd)
+        os.close(fd)  # releases the lock
         if created:
             with contextlib.suppress(OSError):
                 folder.rmdir()  # only if the run left it empty
+
+
+def _short(command: str) -> str:
+    """The holder's command line from ``gear`` on (the interpreter and paths before it
+    dropped), at most 120 characters."""
+    words = command.split()
+    for i, w in enumerate(words):
+        base = os.path.basename(w)
+        if base == "gear" or w == "gearsim":
+            command = " ".join(["gear", *words[i + 1:]])
+            break
+    command = " ".join(command.split())  # one line
+    return command if len(command) <= 120 else command[:117] + "…"

@@ -798,8 +798,6 @@ _TEMP = re.compile(r"^\.(?P<name>.+)\.\d+\.tmp$")
 
 
 def _own(entry: str, names: Sequence[str], command: str) -> bool:
-    if entry == ".gear.lock":  # the lock of a run into the folder (gearsim.outlock)
-        return True
     m = _TEMP.match(entry)
     base = m.group("name") if m else entry
     base = base[: -len(".part")] if base.endswith(".part") else base

@@ -24,8 +24,8 @@ PACKAGE = REPO_ROOT / "scripts" / "gearsim"
 
 #: The layers, lowest first: a module may import its own layer and the layers before it.
 LAYERS = (
-    ("gearsim.paths", "gearsim.settings", "gearsim.atomic", "gearsim.fmilog", "gearsim.fmu",
-     "gearsim.validate"),
+    ("gearsim.paths", "gearsim.settings", "gearsim.atomic", "gearsim.outlock", "gearsim.fmilog",
+     "gearsim.fmu", "gearsim.validate"),
     ("gearsim.compute",),
     ("gearsim.orbits",),
     ("gearsim.store",),

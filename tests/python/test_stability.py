@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from gearsim.cli import main
+from gearsim.outlock import holder
 from gearsim.paths import REPO_ROOT
 
 GEAR = REPO_ROOT / "target" / "fmu" / "CombiningGear.fmu"
@@ -207,7 +208,7 @@ def test_second_run_into_a_held_folder_refused(tmp_path):
     holder = subprocess.Popen(
         [sys.executable, "-c",
          "import sys, time; from gearsim.outlock import out_lock\n"
-         f"with out_lock({str(out)!r}, 'gear orbit'):\n"
+         f"with out_lock({str(out)!r}):\n"
          "    print('held', flush=True); sys.stdin.readline()"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
@@ -227,7 +228,7 @@ def test_second_run_into_a_held_folder_refused(tmp_path):
     assert not out.exists()  # the holder created the folder and wrote nothing: gone
     r = _gear("orbit", "SpurGearPair", "--set", "Fa=0.2", "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert sorted(os.listdir(out)) == ["orbit.json"]  # the lock file is gone with the run
+    assert sorted(os.listdir(out)) == ["orbit.json"]  # the lock leaves nothing in the folder
 
 
 def test_two_planes_into_one_folder(tmp_path):
@@ -241,15 +242,15 @@ def test_two_planes_into_one_folder(tmp_path):
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
-        while not (out / ".gear.lock").is_file() or \
-                not (out / ".gear.lock").read_text().strip():
+        while holder(out)[0] != first.pid:
             assert first.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
         second = _gear(*argv)
         assert second.returncode == 2, second.stderr
-        assert f"pid {first.pid}" in second.stderr, second.stderr
+        assert f"pid {first.pid}" in second.stderr and str(out) in second.stderr, second.stderr
+        assert "gear plane" in second.stderr, second.stderr  # the holder's command line
     finally:
         stdout, stderr = first.communicate(timeout=900)
     assert first.returncode == 0, stderr
     assert {"plane.nc", "plane.csv", "plane.png", "blocks"} <= set(os.listdir(out))
-    assert ".gear.lock" not in os.listdir(out)
+    assert not [n for n in os.listdir(out) if n.startswith(".")]  # no lock file left

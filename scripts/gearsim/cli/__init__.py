@@ -89,7 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 from ..outlock import FolderBusy, out_lock
 
                 try:
-                    lock = out_lock(args.out, prog)
+                    lock = out_lock(args.out)
                     lock.__enter__()
                 except FolderBusy as e:
                     print(f"{prog}: --out {e}", file=sys.stderr)

@@ -193,9 +193,14 @@ def _run_cell(fmu, spec: PlaneSpec, values: Mapping[str, Any], fresh: bool,
         samples, lam if known else None, lle_time=t if known else None, **opts)
 
 
-def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> dict[str, Any]:
+def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None,
+                  on_periodic=None) -> dict[str, Any]:
     """Simulate and classify every cell of ``block`` (in serpentine order); never raises for a
     cell: a cell whose FMU call or classification fails is ``failed`` with the message.
+
+    ``on_periodic(k, fmu)``, if given, is called right after each periodic cell k of the cell
+    path with the instance that holds the cell's end state (``--stability``,
+    :mod:`gearsim.orbits.floquet`; ensemble members are not reported).
 
     λ₁ (when ``spec.lyapunov``) on an FMU whose ``lyapunov`` is tunable: the perturbation is
     switched on only where it is used — with ``lyapunov_cells="all"`` for the last
@@ -266,12 +271,6 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
 
     done = [False] * n
     members = 0
-    # Floquet multipliers of the periodic cells (spec.stability): the end states the cell
-    # path leaves, by cell index (gearsim.compute.stability).
-    stability = None
-    if getattr(spec, "stability", False):
-        from . import stability
-    ends: dict[int, np.ndarray] = {}
     for group in _ensemble_groups(spec, blob, cells, cell_values, settings, switchable):
         from .ensemble import run_members
 
@@ -311,8 +310,8 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
                 samples, exponent, win, result = _run_cell(
                     inst, spec, values, True, settings, False, classify)
             fresh = not store(k, samples, exponent, win, result)
-            if stability and codes[k] == CLASS_CODE["P"]:
-                ends[k] = stability.end_state(inst)  # the cell's own end state
+            if on_periodic is not None and codes[k] == CLASS_CODE["P"]:
+                on_periodic(k, inst)  # the instance holds the cell's end state
         except Exception as exc:  # noqa: BLE001 - a failed cell never aborts the plane
             store_failure(k, failure_message(exc))
             fresh = True
@@ -340,10 +339,6 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
         "spec": spec.digest(),
         "members": members,
     }
-    if stability is not None:
-        result.update(stability.block_stability(
-            spec, blob, cells, cell_values, codes, period, ends, samples_out, LLE_WARMUP,
-            lambda: _worker_fmu(spec, blob, lyapunov=0)))
     return result
 
 

@@ -224,7 +224,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
 
         check_overlay(overlay, xa.name, ya.name)
     if stability:
-        from ..compute.stability import check_stability
+        from ..orbits.floquet import check_stability
 
         check_stability(path, md, settings, spec.cell_values(0, 0), tol=stability_tol)
 
@@ -285,8 +285,11 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
     try:
         if pending:
             if serial_here:
+                task = compute_block
+                if spec.stability:  # the block and its periodic cells' orbits
+                    from ..orbits.floquet import compute_block_stability as task
                 for b in pending:
-                    res = compute_block(spec, b)
+                    res = task(spec, b)
                     store.write(res)
                     results[b.id] = res
                     bar.update(b.size)
