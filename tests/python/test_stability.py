@@ -254,3 +254,22 @@ def test_two_planes_into_one_folder(tmp_path):
     assert first.returncode == 0, stderr
     assert {"plane.nc", "plane.csv", "plane.png", "blocks"} <= set(os.listdir(out))
     assert not [n for n in os.listdir(out) if n.startswith(".")]  # no lock file left
+
+
+# ------------------------------------------------------------------------------------------------
+# The index page lists a continuation's bifurcations
+
+
+def test_report_lists_a_continuations_bifurcations(tmp_path):
+    from gearsim.store.report import write_index
+
+    out = tmp_path / "continue"
+    spur = REPO_ROOT / "target" / "fmu" / "SpurGearPair.fmu"
+    assert main(["continue", str(spur), "--param", "omega:0.85:0.95", "--transient", "300",
+                 "--quiet", "--out", str(out)]) == 0
+    page = write_index(tmp_path).read_text()
+    assert "continuation (bifurcations)" in page and "fold: 2, grazing: 1" in page, page
+    assert "continue/branch.png" in page
+    values = [r.split(",")[:3] for r in (out / "bifurcations.csv").read_text().splitlines()[1:]]
+    for kind, value, period in values:
+        assert f"{kind} at {float(value):.6g} (Period-{period})" in page
