@@ -322,7 +322,7 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None,
     for k, s in enumerate(kept):
         if s is not None and len(s):
             samples_out[k, keep - len(s):, :] = s[:, :ncols]
-    result = {
+    return {
         "block": block.id,
         "iy": np.array([c[0] for c in cells], dtype=np.int32),
         "ix": np.array([c[1] for c in cells], dtype=np.int32),
@@ -339,7 +339,6 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None,
         "spec": spec.digest(),
         "members": members,
     }
-    return result
 
 
 def ensemble_size(spec: PlaneSpec) -> int:

@@ -240,7 +240,10 @@ def compute_block_stability(spec, block: Block, blob: bytes | None = None) -> di
     ends: dict[int, np.ndarray] = {}
 
     def keep_end(k: int, g) -> None:
-        ends[k] = end_state(g)
+        try:
+            ends[k] = end_state(g)
+        except Exception:  # noqa: BLE001 - not the cell's failure: integrated again instead
+            pass
 
     res = compute_block(spec, block, blob, on_periodic=keep_end)
     cells = block.cells()
