@@ -273,3 +273,22 @@ def test_report_lists_a_continuations_bifurcations(tmp_path):
     values = [r.split(",")[:3] for r in (out / "bifurcations.csv").read_text().splitlines()[1:]]
     for kind, value, period in values:
         assert f"{kind} at {float(value):.6g} (Period-{period})" in page
+
+
+def test_newton_failures_are_flagged_not_silent(tmp_path, capsys, monkeypatch):
+    """A Newton that cannot converge (here: a tolerance no orbit meets, one iteration)
+    flags the cell ``newton_failed`` with the reason, counted in the summary."""
+    from gearsim.orbits import floquet
+
+    monkeypatch.setattr(floquet, "NEWTON_TOL", 0.0)
+    monkeypatch.setattr(floquet, "NEWTON_MAX_ITER", 1)
+    out = tmp_path / "plane"
+    assert _plane(out, DEFAULTS, "--ensemble", "1") == 0
+    assert "unstable 0, Newton failed 2" in capsys.readouterr().out
+    ds = _load(out)
+    assert (ds["stability"].values == 3).all()
+    assert np.isnan(ds["max_multiplier"].values).all()
+    for d in ds["stability_detail"].values.ravel():
+        assert "Newton did not converge (iteration limit 1 reached)" in str(d), d
+    rows = (out / "plane.csv").read_text().splitlines()[1:]
+    assert all(r.split(",")[5:] == ["newton_failed", "nan"] for r in rows), rows
