@@ -94,8 +94,11 @@ def run_blocks_threads(spec: PlaneSpec, pending: list[Block], store: BlockStore,
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, threads),
                                                  thread_name_prefix="gearsim-block")
     futures: dict[Any, Block] = {}
+    task = compute_block
+    if getattr(spec, "stability", False):  # the block and its periodic cells' orbits
+        from .orbits.floquet import compute_block_stability as task
     try:
-        futures = {pool.submit(compute_block, spec, b): b for b in pending}
+        futures = {pool.submit(task, spec, b): b for b in pending}
         for fut in concurrent.futures.as_completed(futures):
             b = futures[fut]
             try:
@@ -375,9 +378,12 @@ def _run_blocks(spec, pending, store, results, bar, workers, scheduler, path, se
     by_key = {}
     futures = []
     try:
+        task = compute_block
+        if getattr(spec, "stability", False):  # the block and its periodic cells' orbits
+            from .orbits.floquet import compute_block_stability as task
         with watch:
             for b in pending:
-                fut = client.submit(compute_block, spec, b, blob,
+                fut = client.submit(task, spec, b, blob,
                                     key=f"plane-{token}-{b.id:05d}", pure=False, retries=1)
                 by_key[fut.key] = b
                 futures.append(fut)

@@ -202,9 +202,14 @@ def _run_cell(fmu, spec: PlaneSpec, values: Mapping[str, Any], fresh: bool,
         samples, lam if known else None, lle_time=t if known else None, **opts)
 
 
-def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> dict[str, Any]:
+def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None,
+                  on_periodic=None) -> dict[str, Any]:
     """Simulate and classify every cell of ``block`` (in serpentine order); never raises for a
     cell: a cell whose FMU call or classification fails is ``failed`` with the message.
+
+    ``on_periodic(k, fmu)``, if given, is called right after each periodic cell k of the cell
+    path with the instance that holds the cell's end state (``--stability``,
+    :mod:`gearsim.orbits.floquet`; ensemble members are not reported).
 
     λ₁ (when ``spec.lyapunov``) on an FMU whose ``lyapunov`` is tunable: the perturbation is
     switched on only where it is used — with ``lyapunov_cells="all"`` for the last
@@ -305,13 +310,17 @@ def compute_block(spec: PlaneSpec, block: Block, blob: bytes | None = None) -> d
         try:
             if spec.init == "fixed":
                 fresh = True
+            inst = fmu
             samples, exponent, win, result = _run_cell(fmu, lazy, values, fresh, settings,
                                                        switchable, classify)
             if two_pass and result.cls != "P":
                 # Not periodic: λ₁ tells QP from chaos; same fixed start, same trajectory.
+                inst = _worker_fmu(spec, blob)
                 samples, exponent, win, result = _run_cell(
-                    _worker_fmu(spec, blob), spec, values, True, settings, False, classify)
+                    inst, spec, values, True, settings, False, classify)
             fresh = not store(k, samples, exponent, win, result)
+            if on_periodic is not None and codes[k] == CLASS_CODE["P"]:
+                on_periodic(k, inst)  # the instance holds the cell's end state
         except Exception as exc:  # noqa: BLE001 - a failed cell never aborts the plane
             store_failure(k, failure_message(exc))
             fresh = True
