@@ -652,17 +652,6 @@ impl GearSlave {
     pub fn settings(&self) -> SolverSettings {
         self.numerics.settings(self.mesh_rate())
     }
-
-    /// After a set: rebuild coefficients; before initialisation also the start state, so
-    /// outputs read in initialisation mode reflect the values set.
-    fn after_set(&mut self) {
-        self.rebuild();
-        if !self.initialized {
-            self.start_state();
-        } else {
-            self.rebuild_members();
-        }
-    }
 }
 
 impl Slave for GearSlave {
@@ -685,33 +674,29 @@ impl Slave for GearSlave {
         }
     }
 
-    fn get_boolean(&self, vr: u32) -> bool {
-        GearVar::read_boolean(self, vr)
-    }
-
     fn set_real(&mut self, vr: u32, value: f64) {
         if let Some(MemberVar::Value(k, j)) = MemberVar::from_vr(vr) {
             self.member_value[k][j] = value;
-            self.after_set();
+            self.after_set(vr);
         } else if GearVar::write_real(self, vr, value) {
-            self.after_set();
+            self.after_set(vr);
         }
     }
 
-    fn set_integer(&mut self, vr: u32, value: i32) {
-        if GearVar::write_integer(self, vr, value) {
-            if vr == GearVar::Lyapunov as u32 && self.initialized {
-                if let Some(e) = self.ensemble.as_mut() {
-                    e.set_lyapunov(value);
-                }
+    /// After a set: rebuild coefficients; before initialisation also the start state, so
+    /// outputs read in initialisation mode reflect the values set; a running ensemble takes
+    /// a new `lyapunov` setting and its members' models follow the parameters.
+    fn after_set(&mut self, vr: u32) {
+        if vr == GearVar::Lyapunov as u32 && self.initialized {
+            if let Some(e) = self.ensemble.as_mut() {
+                e.set_lyapunov(self.numerics.lyapunov);
             }
-            self.after_set();
         }
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) {
-        if GearVar::write_boolean(self, vr, value) {
-            self.after_set();
+        self.rebuild();
+        if !self.initialized {
+            self.start_state();
+        } else {
+            self.rebuild_members();
         }
     }
 
@@ -895,14 +880,6 @@ impl Slave for GearSlave {
         Ok(())
     }
 
-    fn fresh(&self) -> Box<dyn Slave> {
-        Box::new(Self::new())
-    }
-
-    fn boxed_clone(&self) -> Box<dyn Slave> {
-        Box::new(self.clone())
-    }
-
     fn initialized(&self) -> bool {
         self.initialized
     }
@@ -1000,23 +977,6 @@ mod tests {
         assert!((stop - 300.0 * period).abs() <= 1e-15 * stop, "{stop}");
     }
 
-    #[test]
-    fn table_start_values_are_the_slave_start_values() {
-        let s = GearSlave::new();
-        for v in GEAR_VARIABLES {
-            match v.start {
-                crate::variables::Start::Real(x) => assert_eq!(s.get_real(v.vr), x, "{}", v.name),
-                crate::variables::Start::Integer(i) => {
-                    assert_eq!(s.get_integer(v.vr), i, "{}", v.name)
-                }
-                crate::variables::Start::Boolean(b) => {
-                    assert_eq!(s.get_boolean(v.vr), b, "{}", v.name)
-                }
-                crate::variables::Start::None => {}
-            }
-        }
-    }
-
     fn slave(record: bool) -> GearSlave {
         let mut s = GearSlave::new();
         s.set_real(GearVar::En as u32, 1.0);
@@ -1110,13 +1070,7 @@ mod tests {
 
     #[test]
     fn every_row_reads_its_type_and_has_a_field_exactly_when_settable() {
-        let s = GearSlave::new();
-        for &v in GearVar::ALL {
-            let var = v.variable();
-            assert_eq!(v.accessor_type(&s), var.ty, "{}", var.name);
-            assert_eq!(v.has_field(), var.settable(), "{}", var.name);
-            assert_eq!(GearVar::from_vr(var.vr), Some(v));
-        }
+        crate::variables::check_table::<GearVar>();
     }
 
     #[test]
@@ -1225,18 +1179,6 @@ mod tests {
                 "omega {omega}: sum of the exponents {} vs trace J {tr}",
                 total / time
             );
-        }
-    }
-
-    #[test]
-    fn variable_table_is_in_ascending_value_references_with_unique_names() {
-        assert!(GEAR_VARIABLES.windows(2).all(|w| w[0].vr < w[1].vr));
-        let mut names: Vec<_> = GEAR_VARIABLES.iter().map(|v| v.name).collect();
-        names.sort_unstable();
-        names.dedup();
-        assert_eq!(names.len(), GEAR_VARIABLES.len());
-        for v in GEAR_VARIABLES {
-            assert_eq!(GEAR_INFO.variable(v.vr).map(|w| w.name), Some(v.name));
         }
     }
 }

@@ -28,23 +28,73 @@ pub enum SlaveError {
     Inconsistent(String),
 }
 
+/// What a model's variable table ([`crate::model_table!`]) generates for its slave: the
+/// reads and writes of each FMI type by value reference, the settable part of the state and
+/// the copies. A [`Slave`] forwards its getters and setters here unless it overrides them.
+pub trait Table {
+    /// Current value of a Real variable of the table (NaN for other references).
+    fn read_real(&self, vr: u32) -> f64;
+    /// Current value of an Integer variable of the table (0 for other references).
+    fn read_integer(&self, vr: u32) -> i32;
+    /// Current value of a Boolean variable of the table (false for other references).
+    fn read_boolean(&self, vr: u32) -> bool;
+    /// Sets a Real variable; false (and nothing changes) unless it is a settable Real.
+    fn write_real(&mut self, vr: u32, value: f64) -> bool;
+    /// Sets an Integer variable; false unless it is a settable Integer.
+    fn write_integer(&mut self, vr: u32, value: i32) -> bool;
+    /// Sets a Boolean variable; false unless it is a settable Boolean.
+    fn write_boolean(&mut self, vr: u32, value: bool) -> bool;
+    /// Appends the fields and `state` places of the table, in declaration order.
+    fn encode_table(&self, out: &mut Vec<u8>);
+    /// Restores a payload that holds exactly what [`Table::encode_table`] writes: every
+    /// field range-checked, then [`Slave::check_decoded`]; on error nothing changes.
+    fn decode_table(&mut self, bytes: &[u8]) -> Result<(), SlaveError>;
+    /// A fresh slave with start values.
+    fn fresh(&self) -> Box<dyn Slave>;
+    /// A copy of this slave (for changes that are checked before they are kept).
+    fn boxed_clone(&self) -> Box<dyn Slave>;
+}
+
 /// A co-simulation slave. Value references passed in are known to exist and to have the
-/// type of the method; values passed to setters are within the table's range.
-pub trait Slave: Send {
+/// type of the method; values passed to setters are within the table's range. The getters,
+/// setters and the state payload default to the table's ([`Table`]); a model writes its
+/// dynamics and overrides only what its table does not hold.
+pub trait Slave: Table + Send {
     /// The model's description (identifier, variable table).
     fn info(&self) -> &'static ModelInfo;
     /// Current value of a Real variable.
-    fn get_real(&self, vr: u32) -> f64;
+    fn get_real(&self, vr: u32) -> f64 {
+        self.read_real(vr)
+    }
     /// Current value of an Integer variable.
-    fn get_integer(&self, vr: u32) -> i32;
+    fn get_integer(&self, vr: u32) -> i32 {
+        self.read_integer(vr)
+    }
     /// Current value of a Boolean variable.
-    fn get_boolean(&self, vr: u32) -> bool;
-    /// Sets a Real variable.
-    fn set_real(&mut self, vr: u32, value: f64);
-    /// Sets an Integer variable.
-    fn set_integer(&mut self, vr: u32, value: i32);
-    /// Sets a Boolean variable.
-    fn set_boolean(&mut self, vr: u32, value: bool);
+    fn get_boolean(&self, vr: u32) -> bool {
+        self.read_boolean(vr)
+    }
+    /// Sets a Real variable, then [`Slave::after_set`] if the table took it.
+    fn set_real(&mut self, vr: u32, value: f64) {
+        if self.write_real(vr, value) {
+            self.after_set(vr);
+        }
+    }
+    /// Sets an Integer variable, then [`Slave::after_set`] if the table took it.
+    fn set_integer(&mut self, vr: u32, value: i32) {
+        if self.write_integer(vr, value) {
+            self.after_set(vr);
+        }
+    }
+    /// Sets a Boolean variable, then [`Slave::after_set`] if the table took it.
+    fn set_boolean(&mut self, vr: u32, value: bool) {
+        if self.write_boolean(vr, value) {
+            self.after_set(vr);
+        }
+    }
+    /// What follows a set of the variable `vr` besides its field (e.g. the initial state
+    /// rebuilt from changed start values); by default nothing.
+    fn after_set(&mut self, _vr: u32) {}
     /// Checks a value already known to be in range against the other settings, for the
     /// sets the table alone cannot judge (e.g. a tunable switch that excludes another
     /// setting); says why not. By default every in-range value is accepted.
@@ -62,14 +112,20 @@ pub trait Slave: Send {
     fn check_step(&self, h: f64) -> Result<(), String>;
     /// Advances the state by `h` seconds; on error the state is left as it was.
     fn do_step(&mut self, h: f64) -> Result<(), SlaveError>;
-    /// Appends the complete slave state to `out` (little-endian, pointer-free).
-    fn encode(&self, out: &mut Vec<u8>);
+    /// Appends the complete slave state to `out` (little-endian, pointer-free); by default
+    /// the table's fields and `state` places.
+    fn encode(&self, out: &mut Vec<u8>) {
+        self.encode_table(out);
+    }
     /// Restores the state written by [`Slave::encode`]; on error nothing changes.
-    fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError>;
-    /// A fresh slave with start values.
-    fn fresh(&self) -> Box<dyn Slave>;
-    /// A copy of this slave (for changes that are checked before they are kept).
-    fn boxed_clone(&self) -> Box<dyn Slave>;
+    fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError> {
+        self.decode_table(bytes)
+    }
+    /// Checks a decoded state beyond the ranges of its fields (by default nothing): run on
+    /// the copy [`Table::decode_table`] decodes into, before it is kept.
+    fn check_decoded(&self) -> Result<(), SlaveError> {
+        Ok(())
+    }
     /// Whether [`Slave::initialize`] has built the initial state (set start values then no
     /// longer rebuild it).
     fn initialized(&self) -> bool;

@@ -256,12 +256,6 @@ impl SpurSlave {
         self.engine = Engine::new(&y0, self.numerics.method(), self.numerics.d0);
     }
 
-    fn after_set(&mut self) {
-        if !self.initialized {
-            self.start_state();
-        }
-    }
-
     /// The models at the parameter `monodromy_parameter` names moved by ±ε (see
     /// [`crate::variational::Sensitivity`]), when the parameter derivative is asked for.
     fn sensitivity(&self) -> Option<Sensitivity<SpurGearPair>> {
@@ -299,29 +293,10 @@ impl Slave for SpurSlave {
             .unwrap_or_else(|| SpurVar::read_real(self, vr))
     }
 
-    fn get_integer(&self, vr: u32) -> i32 {
-        SpurVar::read_integer(self, vr)
-    }
-
-    fn get_boolean(&self, vr: u32) -> bool {
-        SpurVar::read_boolean(self, vr)
-    }
-
-    fn set_real(&mut self, vr: u32, value: f64) {
-        if SpurVar::write_real(self, vr, value) {
-            self.after_set();
-        }
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) {
-        if SpurVar::write_integer(self, vr, value) {
-            self.after_set();
-        }
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) {
-        if SpurVar::write_boolean(self, vr, value) {
-            self.after_set();
+    /// Before initialisation the start state follows the values set.
+    fn after_set(&mut self, _vr: u32) {
+        if !self.initialized {
+            self.start_state();
         }
     }
 
@@ -397,14 +372,6 @@ impl Slave for SpurSlave {
         }
         *self = s;
         Ok(())
-    }
-
-    fn fresh(&self) -> Box<dyn Slave> {
-        Box::new(Self::new())
-    }
-
-    fn boxed_clone(&self) -> Box<dyn Slave> {
-        Box::new(self.clone())
     }
 
     fn initialized(&self) -> bool {
@@ -509,25 +476,7 @@ mod tests {
 
     #[test]
     fn every_row_reads_its_type_and_has_a_field_exactly_when_settable() {
-        let s = SpurSlave::new();
-        for &v in SpurVar::ALL {
-            let var = v.variable();
-            assert_eq!(v.accessor_type(&s), var.ty, "{}", var.name);
-            assert_eq!(v.has_field(), var.settable(), "{}", var.name);
-            assert_eq!(SpurVar::from_vr(var.vr), Some(v));
-        }
-        for v in SPUR_VARIABLES {
-            match v.start {
-                crate::variables::Start::Real(x) => assert_eq!(s.get_real(v.vr), x, "{}", v.name),
-                crate::variables::Start::Integer(i) => {
-                    assert_eq!(s.get_integer(v.vr), i, "{}", v.name)
-                }
-                crate::variables::Start::Boolean(b) => {
-                    assert_eq!(s.get_boolean(v.vr), b, "{}", v.name)
-                }
-                crate::variables::Start::None => {}
-            }
-        }
+        crate::variables::check_table::<SpurVar>();
     }
 
     #[test]

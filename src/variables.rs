@@ -801,10 +801,61 @@ pub fn type_of<T: Value>(_: T) -> VarType {
     T::TYPE
 }
 
+/// A row of a variable table: the value-reference enum [`model_table!`] declares, for code
+/// (the table checks) written once for every model.
+pub trait Row: Copy + PartialEq + std::fmt::Debug + 'static {
+    /// The slave whose variables the rows are.
+    type Slave: crate::slave::Slave + Default;
+    /// Every row, in declaration order.
+    const ALL: &'static [Self];
+    /// The row's variable.
+    fn variable(self) -> Variable;
+    /// Whether the row has a field that sets take and the state saves.
+    fn has_field(self) -> bool;
+    /// The FMI type of the value the row's accessor reads.
+    fn accessor_type(self, s: &Self::Slave) -> VarType;
+    /// The row with value reference `vr`.
+    fn from_vr(vr: u32) -> Option<Self>;
+}
+
+/// Asserts what every model's table must hold: each row's accessor reads the type its
+/// variable declares, has a field exactly when the variable is settable and is found by its
+/// value reference; the model's variables come in ascending value references with unique
+/// names, each found by [`ModelInfo::variable`]; a fresh slave reads every start value.
+#[cfg(test)]
+pub(crate) fn check_table<R: Row>() {
+    use crate::slave::Slave;
+    let s = R::Slave::default();
+    for &v in R::ALL {
+        let var = v.variable();
+        assert_eq!(v.accessor_type(&s), var.ty, "{}", var.name);
+        assert_eq!(v.has_field(), var.settable(), "{}", var.name);
+        assert_eq!(R::from_vr(var.vr), Some(v), "{}", var.name);
+    }
+    let info = s.info();
+    let variables = info.variables;
+    assert!(variables.windows(2).all(|w| w[0].vr < w[1].vr));
+    let mut names: Vec<_> = variables.iter().map(|v| v.name).collect();
+    names.sort_unstable();
+    names.dedup();
+    assert_eq!(names.len(), variables.len());
+    for v in variables {
+        assert_eq!(info.variable(v.vr).map(|w| w.name), Some(v.name));
+        match v.start {
+            Start::Real(x) => assert_eq!(s.get_real(v.vr), x, "{}", v.name),
+            Start::Integer(i) => assert_eq!(s.get_integer(v.vr), i, "{}", v.name),
+            Start::Boolean(b) => assert_eq!(s.get_boolean(v.vr), b, "{}", v.name),
+            Start::None => {}
+        }
+    }
+}
+
 /// Declares a model's variables, one row each, and generates from the rows everything
 /// else about them: the value-reference enum, the table of [`Variable`]s, the getters and
 /// setters of every type, the refusal of variables that cannot be set, the finiteness
-/// check at the end of a step and the settable part of the serialized FMU state.
+/// check at the end of a step and the settable part of the serialized FMU state, and the
+/// slave's [`crate::slave::Table`] (which [`crate::slave::Slave`]'s getters, setters and
+/// state payload default to; the slave must be `Clone` and `Default`).
 ///
 /// ```text
 /// model_table! {
@@ -1076,6 +1127,63 @@ macro_rules! model_table {
             pub fn check_fields(s: &$Slave) -> Result<(), $crate::slave::SlaveError> {
                 $($crate::model_table!(@range s, $Enum, $saved);)*
                 Ok(())
+            }
+        }
+
+        impl $crate::variables::Row for $Enum {
+            type Slave = $Slave;
+            const ALL: &'static [$Enum] = $Enum::ALL;
+            fn variable(self) -> $crate::variables::Variable {
+                $Enum::variable(self)
+            }
+            fn has_field(self) -> bool {
+                $Enum::has_field(self)
+            }
+            fn accessor_type(self, s: &$Slave) -> $crate::variables::VarType {
+                $Enum::accessor_type(self, s)
+            }
+            fn from_vr(vr: u32) -> Option<$Enum> {
+                $Enum::from_vr(vr)
+            }
+        }
+
+        impl $crate::slave::Table for $Slave {
+            fn read_real(&self, vr: u32) -> f64 {
+                $Enum::read_real(self, vr)
+            }
+            fn read_integer(&self, vr: u32) -> i32 {
+                $Enum::read_integer(self, vr)
+            }
+            fn read_boolean(&self, vr: u32) -> bool {
+                $Enum::read_boolean(self, vr)
+            }
+            fn write_real(&mut self, vr: u32, value: f64) -> bool {
+                $Enum::write_real(self, vr, value)
+            }
+            fn write_integer(&mut self, vr: u32, value: i32) -> bool {
+                $Enum::write_integer(self, vr, value)
+            }
+            fn write_boolean(&mut self, vr: u32, value: bool) -> bool {
+                $Enum::write_boolean(self, vr, value)
+            }
+            fn encode_table(&self, out: &mut Vec<u8>) {
+                $Enum::encode_fields(self, &mut $crate::slave::Writer::new(out));
+            }
+            fn decode_table(&mut self, bytes: &[u8]) -> Result<(), $crate::slave::SlaveError> {
+                let mut r = $crate::slave::Reader::new(bytes);
+                let mut s = ::std::clone::Clone::clone(&*self);
+                $Enum::decode_fields(&mut s, &mut r)?;
+                r.finish()?;
+                $Enum::check_fields(&s)?;
+                $crate::slave::Slave::check_decoded(&s)?;
+                *self = s;
+                Ok(())
+            }
+            fn fresh(&self) -> Box<dyn $crate::slave::Slave> {
+                Box::new(<$Slave as ::std::default::Default>::default())
+            }
+            fn boxed_clone(&self) -> Box<dyn $crate::slave::Slave> {
+                Box::new(::std::clone::Clone::clone(self))
             }
         }
 

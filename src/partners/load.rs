@@ -11,7 +11,7 @@
 #![forbid(unsafe_code)]
 
 use crate::model_table;
-use crate::slave::{Reader, Slave, SlaveError, Writer};
+use crate::slave::{Slave, SlaveError};
 use crate::variables::{
     real_input, real_output, real_param, ModelInfo, NoRecorder, Range, Variability::Fixed,
     Variable, NO_RECORDER_NAMES,
@@ -95,30 +95,6 @@ impl Slave for LoadSlave {
         &LOAD_INFO
     }
 
-    fn get_real(&self, vr: u32) -> f64 {
-        LoadVar::read_real(self, vr)
-    }
-
-    fn get_integer(&self, vr: u32) -> i32 {
-        LoadVar::read_integer(self, vr)
-    }
-
-    fn get_boolean(&self, vr: u32) -> bool {
-        LoadVar::read_boolean(self, vr)
-    }
-
-    fn set_real(&mut self, vr: u32, value: f64) {
-        LoadVar::write_real(self, vr, value);
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) {
-        LoadVar::write_integer(self, vr, value);
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) {
-        LoadVar::write_boolean(self, vr, value);
-    }
-
     fn initialize(&mut self) -> Result<(), SlaveError> {
         self.initialized = true;
         Ok(())
@@ -133,28 +109,6 @@ impl Slave for LoadSlave {
         Ok(())
     }
 
-    fn encode(&self, out: &mut Vec<u8>) {
-        LoadVar::encode_fields(self, &mut Writer::new(out));
-    }
-
-    fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError> {
-        let mut r = Reader::new(bytes);
-        let mut s = self.clone();
-        LoadVar::decode_fields(&mut s, &mut r)?;
-        r.finish()?;
-        LoadVar::check_fields(&s)?;
-        *self = s;
-        Ok(())
-    }
-
-    fn fresh(&self) -> Box<dyn Slave> {
-        Box::new(Self::new())
-    }
-
-    fn boxed_clone(&self) -> Box<dyn Slave> {
-        Box::new(self.clone())
-    }
-
     fn initialized(&self) -> bool {
         self.initialized
     }
@@ -166,12 +120,7 @@ mod tests {
 
     #[test]
     fn every_row_reads_its_type_and_has_a_field_exactly_when_settable() {
-        let s = LoadSlave::new();
-        for &v in LoadVar::ALL {
-            let var = v.variable();
-            assert_eq!(v.accessor_type(&s), var.ty, "{}", var.name);
-            assert_eq!(v.has_field(), var.settable(), "{}", var.name);
-        }
+        crate::variables::check_table::<LoadVar>();
     }
 
     #[test]

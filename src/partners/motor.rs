@@ -27,7 +27,7 @@
 
 use super::{rk4, substeps};
 use crate::model_table;
-use crate::slave::{Reader, Slave, SlaveError, Writer};
+use crate::slave::{Slave, SlaveError};
 use crate::variables::{
     real_input, real_output, real_param, Bound, ModelInfo, NoRecorder, Range, Variability::Fixed,
     Variable, NO_RECORDER_NAMES,
@@ -72,6 +72,7 @@ model_table! {
     state |s| s.y[0];
     state |s| s.y[1];
     state |s| s.initialized;
+    state |s| s.start_time;
     recorder |_s| NoRecorder, @ 1001, names NO_RECORDER_NAMES, descriptions [""];
 }
 
@@ -175,30 +176,10 @@ impl Slave for MotorSlave {
         &MOTOR_INFO
     }
 
-    fn get_real(&self, vr: u32) -> f64 {
-        MotorVar::read_real(self, vr)
-    }
-
-    fn get_integer(&self, vr: u32) -> i32 {
-        MotorVar::read_integer(self, vr)
-    }
-
-    fn get_boolean(&self, vr: u32) -> bool {
-        MotorVar::read_boolean(self, vr)
-    }
-
-    fn set_real(&mut self, vr: u32, value: f64) {
-        if MotorVar::write_real(self, vr, value) && !self.initialized {
+    fn after_set(&mut self, _vr: u32) {
+        if !self.initialized {
             self.start_state();
         }
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) {
-        MotorVar::write_integer(self, vr, value);
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) {
-        MotorVar::write_boolean(self, vr, value);
     }
 
     fn set_start_time(&mut self, start_time: f64) {
@@ -244,32 +225,11 @@ impl Slave for MotorSlave {
         Ok(())
     }
 
-    fn encode(&self, out: &mut Vec<u8>) {
-        let mut w = Writer::new(out);
-        MotorVar::encode_fields(self, &mut w);
-        w.f64(self.start_time);
-    }
-
-    fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError> {
-        let mut r = Reader::new(bytes);
-        let mut s = self.clone();
-        MotorVar::decode_fields(&mut s, &mut r)?;
-        s.start_time = r.f64()?;
-        r.finish()?;
-        MotorVar::check_fields(&s)?;
-        if !(s.t.is_finite() && s.start_time.is_finite()) {
+    fn check_decoded(&self) -> Result<(), SlaveError> {
+        if !(self.t.is_finite() && self.start_time.is_finite()) {
             return Err(SlaveError::Decode("non-finite motor time".into()));
         }
-        *self = s;
         Ok(())
-    }
-
-    fn fresh(&self) -> Box<dyn Slave> {
-        Box::new(Self::new())
-    }
-
-    fn boxed_clone(&self) -> Box<dyn Slave> {
-        Box::new(self.clone())
     }
 
     fn initialized(&self) -> bool {
@@ -292,12 +252,7 @@ mod tests {
 
     #[test]
     fn every_row_reads_its_type_and_has_a_field_exactly_when_settable() {
-        let s = MotorSlave::new();
-        for &v in MotorVar::ALL {
-            let var = v.variable();
-            assert_eq!(v.accessor_type(&s), var.ty, "{}", var.name);
-            assert_eq!(v.has_field(), var.settable(), "{}", var.name);
-        }
+        crate::variables::check_table::<MotorVar>();
     }
 
     #[test]

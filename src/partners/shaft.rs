@@ -23,7 +23,7 @@
 
 use super::{rk4, substeps};
 use crate::model_table;
-use crate::slave::{Reader, Slave, SlaveError, Writer};
+use crate::slave::{Slave, SlaveError};
 use crate::variables::{
     calc_param, real_input, real_output, real_param, Bound, ModelInfo, NoRecorder, Range,
     Variability::Fixed, Variable, NO_RECORDER_NAMES,
@@ -183,30 +183,10 @@ impl Slave for ShaftSlave {
         &SHAFT_INFO
     }
 
-    fn get_real(&self, vr: u32) -> f64 {
-        ShaftVar::read_real(self, vr)
-    }
-
-    fn get_integer(&self, vr: u32) -> i32 {
-        ShaftVar::read_integer(self, vr)
-    }
-
-    fn get_boolean(&self, vr: u32) -> bool {
-        ShaftVar::read_boolean(self, vr)
-    }
-
-    fn set_real(&mut self, vr: u32, value: f64) {
-        if ShaftVar::write_real(self, vr, value) && !self.initialized {
+    fn after_set(&mut self, _vr: u32) {
+        if !self.initialized {
             self.start_state();
         }
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) {
-        ShaftVar::write_integer(self, vr, value);
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) {
-        ShaftVar::write_boolean(self, vr, value);
     }
 
     fn initialize(&mut self) -> Result<(), SlaveError> {
@@ -237,29 +217,11 @@ impl Slave for ShaftSlave {
         Ok(())
     }
 
-    fn encode(&self, out: &mut Vec<u8>) {
-        ShaftVar::encode_fields(self, &mut Writer::new(out));
-    }
-
-    fn decode(&mut self, bytes: &[u8]) -> Result<(), SlaveError> {
-        let mut r = Reader::new(bytes);
-        let mut s = self.clone();
-        ShaftVar::decode_fields(&mut s, &mut r)?;
-        r.finish()?;
-        ShaftVar::check_fields(&s)?;
-        if s.y.iter().any(|x| !x.is_finite()) {
+    fn check_decoded(&self) -> Result<(), SlaveError> {
+        if self.y.iter().any(|x| !x.is_finite()) {
             return Err(SlaveError::Decode("non-finite shaft state".into()));
         }
-        *self = s;
         Ok(())
-    }
-
-    fn fresh(&self) -> Box<dyn Slave> {
-        Box::new(Self::new())
-    }
-
-    fn boxed_clone(&self) -> Box<dyn Slave> {
-        Box::new(self.clone())
     }
 
     fn initialized(&self) -> bool {
@@ -282,12 +244,7 @@ mod tests {
 
     #[test]
     fn every_row_reads_its_type_and_has_a_field_exactly_when_settable() {
-        let s = ShaftSlave::new();
-        for &v in ShaftVar::ALL {
-            let var = v.variable();
-            assert_eq!(v.accessor_type(&s), var.ty, "{}", var.name);
-            assert_eq!(v.has_field(), var.settable(), "{}", var.name);
-        }
+        crate::variables::check_table::<ShaftVar>();
     }
 
     /// The clamped shaft released from a twist: (natural frequency, damping ratio) measured
