@@ -17,62 +17,7 @@
  *
  * usage: driver LIBRARY CYCLES GUID [GUID2]   (GUID of CombiningGear, GUID2 of SpurGearPair)
  */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-
-typedef void *fmi2Component;
-typedef void *fmi2FMUstate;
-typedef unsigned int fmi2ValueReference;
-typedef int fmi2Status;
-typedef struct {
-    void (*logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, fmi2Status);
-    void *componentEnvironment;
-} fmi2CallbackFunctions;
-
-typedef fmi2Component (*instantiate_t)(const char *, int, const char *, const char *,
-                                       const fmi2CallbackFunctions *, int, int);
-typedef void (*component_fn)(fmi2Component);
-typedef fmi2Status (*status_fn)(fmi2Component);
-typedef fmi2Status (*setup_t)(fmi2Component, int, double, double, int, double);
-typedef fmi2Status (*do_step_t)(fmi2Component, double, double, int);
-typedef fmi2Status (*get_real_t)(fmi2Component, const fmi2ValueReference *, size_t, double *);
-typedef fmi2Status (*set_real_t)(fmi2Component, const fmi2ValueReference *, size_t, const double *);
-typedef fmi2Status (*state_out_t)(fmi2Component, fmi2FMUstate *);
-typedef fmi2Status (*state_in_t)(fmi2Component, fmi2FMUstate);
-typedef fmi2Status (*state_size_t)(fmi2Component, fmi2FMUstate, size_t *);
-typedef fmi2Status (*serialize_t)(fmi2Component, fmi2FMUstate, char *, size_t);
-typedef fmi2Status (*deserialize_t)(fmi2Component, const char *, size_t, fmi2FMUstate *);
-typedef struct {
-    int newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
-        valuesOfContinuousStatesChanged, nextEventTimeDefined;
-    double nextEventTime;
-} fmi2EventInfo;
-typedef fmi2Status (*new_discrete_states_t)(fmi2Component, fmi2EventInfo *);
-typedef fmi2Status (*completed_t)(fmi2Component, int, int *, int *);
-typedef fmi2Status (*set_time_t)(fmi2Component, double);
-typedef fmi2Status (*set_states_t)(fmi2Component, const double *, size_t);
-typedef fmi2Status (*vector_t)(fmi2Component, double *, size_t);
-
-static unsigned long messages = 0;
-
-static void logger(void *env, const char *name, fmi2Status status, const char *category,
-                   const char *format, ...) {
-    char text[1024];
-    va_list args;
-    (void)env; (void)name; (void)status; (void)category;
-    va_start(args, format);
-    vsnprintf(text, sizeof text, format, args);
-    va_end(args);
-    messages++;
-}
-
-#define LOAD(type, name) type name = (type)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
-#define EXPECT(call, want) do { fmi2Status s_ = (call); if (s_ != (want)) { fprintf(stderr, "%s returned %d, expected %d (cycle %d)\n", #call, s_, want, c); return 1; } } while (0)
+#include "../c/fmi2_driver.h"
 
 /* Value references of one model: the mesh period, an output, a parameter with its ordinary
  * value, an out-of-range value for it, and a value in range that makes a variable
@@ -90,45 +35,16 @@ static const model_t SPUR = {30, 20, 1, 0.05, -1.0, 5, 2.2e-308, 3, 2}; /* zeta;
 
 int main(int argc, char **argv) {
     if (argc < 4 || argc > 5) { fprintf(stderr, "usage: %s LIBRARY CYCLES GUID [GUID2]\n", argv[0]); return 2; }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
+    library_t lib = fmi2_load(argv[1]);
+    if (!lib) return 1;
     int cycles = atoi(argv[2]);
-    LOAD(instantiate_t, fmi2Instantiate)
-    LOAD(component_fn, fmi2FreeInstance)
-    LOAD(setup_t, fmi2SetupExperiment)
-    LOAD(status_fn, fmi2EnterInitializationMode)
-    LOAD(status_fn, fmi2ExitInitializationMode)
-    LOAD(status_fn, fmi2Terminate)
-    LOAD(status_fn, fmi2Reset)
-    LOAD(do_step_t, fmi2DoStep)
-    LOAD(get_real_t, fmi2GetReal)
-    LOAD(set_real_t, fmi2SetReal)
-    LOAD(state_out_t, fmi2GetFMUstate)
-    LOAD(state_in_t, fmi2SetFMUstate)
-    LOAD(state_out_t, fmi2FreeFMUstate)
-    LOAD(state_size_t, fmi2SerializedFMUstateSize)
-    LOAD(serialize_t, fmi2SerializeFMUstate)
-    LOAD(deserialize_t, fmi2DeSerializeFMUstate)
-    LOAD(status_fn, fmi2EnterEventMode)
-    LOAD(new_discrete_states_t, fmi2NewDiscreteStates)
-    LOAD(status_fn, fmi2EnterContinuousTimeMode)
-    LOAD(completed_t, fmi2CompletedIntegratorStep)
-    LOAD(set_time_t, fmi2SetTime)
-    LOAD(set_states_t, fmi2SetContinuousStates)
-    LOAD(vector_t, fmi2GetContinuousStates)
-    LOAD(vector_t, fmi2GetDerivatives)
-    LOAD(vector_t, fmi2GetEventIndicators)
-    LOAD(vector_t, fmi2GetNominalsOfContinuousStates)
-
-    fmi2CallbackFunctions cb = {logger, NULL, NULL, NULL, NULL};
     int models = argc - 3;
-    for (int c = 0; c < cycles; c++) {
+    for (cycle = 0; cycle < cycles; cycle++) {
       for (int m = 0; m < models; m++) {
         const model_t *md = m == 0 ? &GEAR : &SPUR;
-        fmi2Component fmu = fmi2Instantiate("memcheck", 1, argv[3 + m], NULL, &cb, 0, 0);
-        if (!fmu) { fprintf(stderr, "fmi2Instantiate returned NULL (cycle %d)\n", c); return 1; }
-        EXPECT(fmi2SetupExperiment(fmu, 0, 0.0, 0.0, 0, 0.0), 0);
-        EXPECT(fmi2EnterInitializationMode(fmu), 0);
+        fmi2Component fmu = fmi2Instantiate("memcheck", 1, argv[3 + m], NULL, &fmi2_callbacks, 0, 0);
+        if (!fmu) { fprintf(stderr, "fmi2Instantiate returned NULL (cycle %d)\n", cycle); return 1; }
+        EXPECT(fmi2_setup_and_enter(fmu), 0);
         EXPECT(fmi2SetReal(fmu, &md->param, 1, &md->out_of_range), 3);
         EXPECT(fmi2SetReal(fmu, &md->overflow_vr, 1, &md->overflow), 3);
         EXPECT(fmi2SetReal(fmu, &md->param, 1, &md->ordinary), 0);
@@ -140,9 +56,8 @@ int main(int argc, char **argv) {
         fmi2FMUstate saved = NULL, copy = NULL;
         EXPECT(fmi2GetFMUstate(fmu, &saved), 0);
         size_t size = 0;
-        EXPECT(fmi2SerializedFMUstateSize(fmu, saved, &size), 0);
-        char *bytes = malloc(size);
-        EXPECT(fmi2SerializeFMUstate(fmu, saved, bytes, size), 0);
+        char *bytes = NULL;
+        EXPECT(fmi2_serialize(fmu, saved, &bytes, &size), 0);
         EXPECT(fmi2DeSerializeFMUstate(fmu, bytes, size, &copy), 0);
         bytes[size / 2] ^= 1; /* corrupted: the checksum no longer matches */
         EXPECT(fmi2DeSerializeFMUstate(fmu, bytes, size, &copy), 3);
@@ -153,8 +68,7 @@ int main(int argc, char **argv) {
         EXPECT(fmi2FreeFMUstate(fmu, &saved), 0);
         EXPECT(fmi2FreeFMUstate(fmu, &copy), 0);
         EXPECT(fmi2Reset(fmu), 0);
-        EXPECT(fmi2SetupExperiment(fmu, 0, 0.0, 0.0, 0, 0.0), 0);
-        EXPECT(fmi2EnterInitializationMode(fmu), 0);
+        EXPECT(fmi2_setup_and_enter(fmu), 0);
         EXPECT(fmi2ExitInitializationMode(fmu), 0);
         EXPECT(fmi2DoStep(fmu, 0.0, h, 1), 0);
         EXPECT(fmi2Terminate(fmu), 0);
@@ -162,10 +76,9 @@ int main(int argc, char **argv) {
 
         /* Model Exchange: an importer's explicit Euler steps of a tenth of a mesh period
          * over 2 mesh periods (only the calls matter here, not the accuracy). */
-        fmu = fmi2Instantiate("memcheck-me", 0, argv[3 + m], NULL, &cb, 0, 0);
-        if (!fmu) { fprintf(stderr, "fmi2Instantiate (Model Exchange) returned NULL (cycle %d)\n", c); return 1; }
-        EXPECT(fmi2SetupExperiment(fmu, 0, 0.0, 0.0, 0, 0.0), 0);
-        EXPECT(fmi2EnterInitializationMode(fmu), 0);
+        fmu = fmi2Instantiate("memcheck-me", 0, argv[3 + m], NULL, &fmi2_callbacks, 0, 0);
+        if (!fmu) { fprintf(stderr, "fmi2Instantiate (Model Exchange) returned NULL (cycle %d)\n", cycle); return 1; }
+        EXPECT(fmi2_setup_and_enter(fmu), 0);
         EXPECT(fmi2SetReal(fmu, &md->param, 1, &md->out_of_range), 3);
         EXPECT(fmi2ExitInitializationMode(fmu), 0);
         fmi2EventInfo info;
@@ -204,6 +117,6 @@ int main(int argc, char **argv) {
       }
     }
     printf("memcheck driver: %d cycles of %d model(s), %lu log messages\n", cycles, models, messages);
-    dlclose(lib);
+    close_library(lib);
     return 0;
 }

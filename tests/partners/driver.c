@@ -19,71 +19,10 @@
  * Prints the measured figures of the last cycle; exit status 0 when every call returned what
  * it should and every answer is within its tolerance, 1 otherwise.
  */
-#include <dlfcn.h>
 #include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
-typedef void *fmi2Component;
-typedef void *fmi2FMUstate;
-typedef unsigned int fmi2ValueReference;
-typedef int fmi2Status;
-typedef struct {
-    void (*logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, fmi2Status);
-    void *componentEnvironment;
-} fmi2CallbackFunctions;
+#include "../c/fmi2_driver.h"
 
-typedef fmi2Component (*instantiate_t)(const char *, int, const char *, const char *,
-                                       const fmi2CallbackFunctions *, int, int);
-typedef void (*component_fn)(fmi2Component);
-typedef fmi2Status (*status_fn)(fmi2Component);
-typedef fmi2Status (*setup_t)(fmi2Component, int, double, double, int, double);
-typedef fmi2Status (*do_step_t)(fmi2Component, double, double, int);
-typedef fmi2Status (*get_real_t)(fmi2Component, const fmi2ValueReference *, size_t, double *);
-typedef fmi2Status (*set_real_t)(fmi2Component, const fmi2ValueReference *, size_t, const double *);
-typedef fmi2Status (*state_out_t)(fmi2Component, fmi2FMUstate *);
-typedef fmi2Status (*state_in_t)(fmi2Component, fmi2FMUstate);
-typedef fmi2Status (*state_size_t)(fmi2Component, fmi2FMUstate, size_t *);
-typedef fmi2Status (*serialize_t)(fmi2Component, fmi2FMUstate, char *, size_t);
-typedef fmi2Status (*deserialize_t)(fmi2Component, const char *, size_t, fmi2FMUstate *);
-
-static unsigned long messages = 0;
-
-static void logger(void *env, const char *name, fmi2Status status, const char *category,
-                   const char *format, ...) {
-    char text[1024];
-    va_list args;
-    (void)env; (void)name; (void)status; (void)category;
-    va_start(args, format);
-    vsnprintf(text, sizeof text, format, args);
-    va_end(args);
-    messages++;
-}
-
-static instantiate_t fmi2Instantiate;
-static component_fn fmi2FreeInstance;
-static setup_t fmi2SetupExperiment;
-static status_fn fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2Terminate, fmi2Reset;
-static do_step_t fmi2DoStep;
-static get_real_t fmi2GetReal;
-static set_real_t fmi2SetReal;
-static state_out_t fmi2GetFMUstate, fmi2FreeFMUstate;
-static state_in_t fmi2SetFMUstate;
-static state_size_t fmi2SerializedFMUstateSize;
-static serialize_t fmi2SerializeFMUstate;
-static deserialize_t fmi2DeSerializeFMUstate;
-
-static int cycle = 0;
-
-#define EXPECT(call, want) do { fmi2Status s_ = (call); if (s_ != (want)) { fprintf(stderr, "%s returned %d, expected %d (cycle %d)\n", #call, s_, want, cycle); return 1; } } while (0)
-#define CHECK(cond, ...) do { if (!(cond)) { fprintf(stderr, __VA_ARGS__); fprintf(stderr, " (cycle %d)\n", cycle); return 1; } } while (0)
-
-static int set1(fmi2Component c, fmi2ValueReference vr, double x) { return fmi2SetReal(c, &vr, 1, &x); }
 static double get1(fmi2Component c, fmi2ValueReference vr) {
     double x = NAN;
     if (fmi2GetReal(c, &vr, 1, &x) != 0) return NAN;
@@ -183,35 +122,16 @@ static int run_model(fmi2Component c, const char *model, double *t, double *h,
 
 int main(int argc, char **argv) {
     if (argc != 5) { fprintf(stderr, "usage: %s LIBRARY GUID Motor|Load|Shaft CYCLES\n", argv[0]); return 2; }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
-#define LOAD(type, name) name = (type)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
-    LOAD(instantiate_t, fmi2Instantiate)
-    LOAD(component_fn, fmi2FreeInstance)
-    LOAD(setup_t, fmi2SetupExperiment)
-    LOAD(status_fn, fmi2EnterInitializationMode)
-    LOAD(status_fn, fmi2ExitInitializationMode)
-    LOAD(status_fn, fmi2Terminate)
-    LOAD(status_fn, fmi2Reset)
-    LOAD(do_step_t, fmi2DoStep)
-    LOAD(get_real_t, fmi2GetReal)
-    LOAD(set_real_t, fmi2SetReal)
-    LOAD(state_out_t, fmi2GetFMUstate)
-    LOAD(state_in_t, fmi2SetFMUstate)
-    LOAD(state_out_t, fmi2FreeFMUstate)
-    LOAD(state_size_t, fmi2SerializedFMUstateSize)
-    LOAD(serialize_t, fmi2SerializeFMUstate)
-    LOAD(deserialize_t, fmi2DeSerializeFMUstate)
+    library_t lib = fmi2_load(argv[1]);
+    if (!lib) return 1;
     const char *model = argv[3];
     int cycles = atoi(argv[4]);
-    fmi2CallbackFunctions cb = {logger, NULL, NULL, NULL, NULL};
     for (cycle = 0; cycle < cycles; cycle++) {
-        fmi2Component c = fmi2Instantiate("partner", 1, argv[2], NULL, &cb, 0, 0);
+        fmi2Component c = fmi2Instantiate("partner", 1, argv[2], NULL, &fmi2_callbacks, 0, 0);
         if (!c) { fprintf(stderr, "fmi2Instantiate returned NULL (cycle %d)\n", cycle); return 1; }
-        CHECK(fmi2Instantiate("partner", 1, "{not-a-guid}", NULL, &cb, 0, 0) == NULL,
+        CHECK(fmi2Instantiate("partner", 1, "{not-a-guid}", NULL, &fmi2_callbacks, 0, 0) == NULL,
               "an unknown GUID was instantiated");
-        EXPECT(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
-        EXPECT(fmi2EnterInitializationMode(c), 0);
+        EXPECT(fmi2_setup_and_enter(c), 0);
         double t, h;
         fmi2ValueReference probe, fixed;
         int rc = run_model(c, model, &t, &h, &probe, &fixed, cycle == cycles - 1);
@@ -221,10 +141,8 @@ int main(int argc, char **argv) {
         fmi2FMUstate saved = NULL, copy = NULL;
         EXPECT(fmi2GetFMUstate(c, &saved), 0);
         size_t size = 0;
-        EXPECT(fmi2SerializedFMUstateSize(c, saved, &size), 0);
-        char *bytes = malloc(size);
-        CHECK(bytes != NULL, "out of memory");
-        EXPECT(fmi2SerializeFMUstate(c, saved, bytes, size), 0);
+        char *bytes = NULL;
+        EXPECT(fmi2_serialize(c, saved, &bytes, &size), 0);
         EXPECT(fmi2DeSerializeFMUstate(c, bytes, size, &copy), 0);
         EXPECT(fmi2DoStep(c, t, h, 1), 0);
         double first = get1(c, probe);
@@ -239,14 +157,13 @@ int main(int argc, char **argv) {
         EXPECT(fmi2FreeFMUstate(c, &saved), 0);
         EXPECT(fmi2FreeFMUstate(c, &copy), 0);
         EXPECT(fmi2Reset(c), 0);
-        EXPECT(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
-        EXPECT(fmi2EnterInitializationMode(c), 0);
+        EXPECT(fmi2_setup_and_enter(c), 0);
         EXPECT(fmi2ExitInitializationMode(c), 0);
         EXPECT(fmi2DoStep(c, 0.0, 1e-4, 1), 0);
         EXPECT(fmi2Terminate(c), 0);
         fmi2FreeInstance(c);
     }
     printf("partner driver: %s, %d cycles, %lu log messages\n", model, cycles, messages);
-    dlclose(lib);
+    close_library(lib);
     return 0;
 }

@@ -27,76 +27,9 @@
  * returned what it should and the state round trips gave the same bits, else 1.
  */
 #include <inttypes.h>
-#include <stdarg.h>
 #include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
-#ifdef _WIN32
-#include <windows.h>
-typedef HMODULE library_t;
-static library_t open_library(const char *path) { return LoadLibraryA(path); }
-static void *symbol(library_t lib, const char *name) {
-    FARPROC f = GetProcAddress(lib, name);
-    void *p;
-    memcpy(&p, &f, sizeof p); /* a function address as a data pointer, for the cast below */
-    return p;
-}
-static void close_library(library_t lib) { FreeLibrary(lib); }
-static void print_load_error(const char *path) {
-    fprintf(stderr, "LoadLibrary(%s) failed: error %lu\n", path, (unsigned long)GetLastError());
-}
-#else
-#include <dlfcn.h>
-typedef void *library_t;
-static library_t open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static void *symbol(library_t lib, const char *name) { return dlsym(lib, name); }
-static void close_library(library_t lib) { dlclose(lib); }
-static void print_load_error(const char *path) { fprintf(stderr, "dlopen(%s): %s\n", path, dlerror()); }
-#endif
-
-typedef void *fmi2Component;
-typedef void *fmi2FMUstate;
-typedef unsigned int fmi2ValueReference;
-typedef int fmi2Status; /* fmi2OK = 0, fmi2Warning, fmi2Discard, fmi2Error = 3 */
-enum { FMI_OK = 0, FMI_ERROR = 3 };
-typedef struct {
-    void (*logger)(void *, const char *, fmi2Status, const char *, const char *, ...);
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, fmi2Status);
-    void *componentEnvironment;
-} fmi2CallbackFunctions;
-
-typedef const char *(*string_fn)(void);
-typedef fmi2Component (*instantiate_t)(const char *, int, const char *, const char *,
-                                       const fmi2CallbackFunctions *, int, int);
-typedef void (*component_fn)(fmi2Component);
-typedef fmi2Status (*status_fn)(fmi2Component);
-typedef fmi2Status (*setup_t)(fmi2Component, int, double, double, int, double);
-typedef fmi2Status (*do_step_t)(fmi2Component, double, double, int);
-typedef fmi2Status (*get_real_t)(fmi2Component, const fmi2ValueReference *, size_t, double *);
-typedef fmi2Status (*set_real_t)(fmi2Component, const fmi2ValueReference *, size_t, const double *);
-typedef fmi2Status (*state_out_t)(fmi2Component, fmi2FMUstate *);
-typedef fmi2Status (*state_in_t)(fmi2Component, fmi2FMUstate);
-typedef fmi2Status (*state_size_t)(fmi2Component, fmi2FMUstate, size_t *);
-typedef fmi2Status (*serialize_t)(fmi2Component, fmi2FMUstate, char *, size_t);
-typedef fmi2Status (*deserialize_t)(fmi2Component, const char *, size_t, fmi2FMUstate *);
-
-static unsigned long messages = 0;
-static char last_message[2048];
-
-static void logger(void *env, const char *name, fmi2Status status, const char *category,
-                   const char *format, ...) {
-    va_list args;
-    (void)env; (void)name;
-    va_start(args, format);
-    vsnprintf(last_message, sizeof last_message, format, args);
-    va_end(args);
-    messages++;
-    printf("log %d %s: %s\n", status, category ? category : "", last_message);
-}
+#include "../c/fmi2_driver.h"
 
 /* The specification read from the SPEC file. */
 typedef struct {
@@ -169,28 +102,12 @@ static uint64_t bits(double x) {
     return u;
 }
 
-static int failures = 0;
-
-#define EXPECT(call, want)                                                                  \
-    do {                                                                                    \
-        fmi2Status s_ = (call);                                                             \
-        if (s_ != (want)) {                                                                 \
-            fprintf(stderr, "line %d: %s returned %d, expected %d\n", __LINE__, #call, s_, \
-                    (int)(want));                                                           \
-            failures++;                                                                     \
-        }                                                                                   \
-    } while (0)
-
-#define LOAD(type, name)                                                     \
-    type name = (type)symbol(lib, #name);                                    \
-    if (!name) { fprintf(stderr, "the library exports no %s\n", #name); return 1; }
-
 /* Prints "TAG K HEX... HASH" for the outputs after step K; returns the line's hash of every
  * Real output, the sampled ones into row (n_sample values). */
 static uint64_t sample_line(get_real_t get, fmi2Component c, const spec_t *spec, double *buffer,
                             const char *tag, long k, double *row) {
     uint64_t hash = 1469598103934665603ULL;
-    EXPECT(get(c, spec->all, spec->n_all, buffer), FMI_OK);
+    TALLY(get(c, spec->all, spec->n_all, buffer), FMI_OK);
     for (size_t i = 0; i < spec->n_all; i++) {
         uint64_t u = bits(buffer[i]);
         for (int b = 0; b < 8; b++) {
@@ -198,7 +115,7 @@ static uint64_t sample_line(get_real_t get, fmi2Component c, const spec_t *spec,
             hash *= 1099511628211ULL;
         }
     }
-    EXPECT(get(c, spec->sample, spec->n_sample, row), FMI_OK);
+    TALLY(get(c, spec->sample, spec->n_sample, row), FMI_OK);
     printf("%s %ld", tag, k);
     for (size_t i = 0; i < spec->n_sample; i++) printf(" %016" PRIx64, bits(row[i]));
     printf(" %016" PRIx64 "\n", hash);
@@ -209,55 +126,37 @@ int main(int argc, char **argv) {
     if (argc != 3) { fprintf(stderr, "usage: %s LIBRARY SPEC\n", argv[0]); return 2; }
     spec_t spec;
     if (!read_spec(argv[2], &spec)) return 2;
-    library_t lib = open_library(argv[1]);
-    if (!lib) { print_load_error(argv[1]); return 1; }
-    LOAD(string_fn, fmi2GetVersion)
-    LOAD(string_fn, fmi2GetTypesPlatform)
-    LOAD(instantiate_t, fmi2Instantiate)
-    LOAD(component_fn, fmi2FreeInstance)
-    LOAD(setup_t, fmi2SetupExperiment)
-    LOAD(status_fn, fmi2EnterInitializationMode)
-    LOAD(status_fn, fmi2ExitInitializationMode)
-    LOAD(status_fn, fmi2Terminate)
-    LOAD(do_step_t, fmi2DoStep)
-    LOAD(get_real_t, fmi2GetReal)
-    LOAD(set_real_t, fmi2SetReal)
-    LOAD(state_out_t, fmi2GetFMUstate)
-    LOAD(state_in_t, fmi2SetFMUstate)
-    LOAD(state_out_t, fmi2FreeFMUstate)
-    LOAD(state_size_t, fmi2SerializedFMUstateSize)
-    LOAD(serialize_t, fmi2SerializeFMUstate)
-    LOAD(deserialize_t, fmi2DeSerializeFMUstate)
+    library_t lib = fmi2_load(argv[1]);
+    if (!lib) return 1;
+    fmi2_echo_log = 1;
     printf("version %s types %s\n", fmi2GetVersion(), fmi2GetTypesPlatform());
 
-    fmi2CallbackFunctions cb = {logger, NULL, NULL, NULL, NULL};
     double *buffer = malloc(spec.n_all * sizeof *buffer);
     double *row = malloc(spec.n_sample * sizeof *row);
-    fmi2Component a = fmi2Instantiate("a", 1, spec.guid, NULL, &cb, 0, 0);
+    fmi2Component a = fmi2Instantiate("a", 1, spec.guid, NULL, &fmi2_callbacks, 0, 0);
     if (!a) { fprintf(stderr, "fmi2Instantiate returned NULL\n"); return 1; }
 
     /* 1. Life cycle with the refusals. */
     unsigned long before = messages;
-    EXPECT(fmi2DoStep(a, 0.0, 1e-3, 1), FMI_ERROR); /* not initialized yet */
+    TALLY(fmi2DoStep(a, 0.0, 1e-3, 1), FMI_ERROR); /* not initialized yet */
     if (messages == before) { fprintf(stderr, "the illegal doStep logged nothing\n"); failures++; }
-    EXPECT(fmi2SetupExperiment(a, 0, 0.0, 0.0, 0, 0.0), FMI_OK);
-    EXPECT(fmi2EnterInitializationMode(a), FMI_OK);
+    TALLY(fmi2_setup_and_enter(a), FMI_OK);
     if (spec.have_bad) {
         before = messages;
-        EXPECT(fmi2SetReal(a, &spec.bad_vr, 1, &spec.bad), FMI_ERROR);
+        TALLY(fmi2SetReal(a, &spec.bad_vr, 1, &spec.bad), FMI_ERROR);
         if (messages == before) { fprintf(stderr, "the out-of-range set logged nothing\n"); failures++; }
     }
-    EXPECT(fmi2ExitInitializationMode(a), FMI_OK);
+    TALLY(fmi2ExitInitializationMode(a), FMI_OK);
     double h = spec.step, t = 0.0;
-    if (spec.step_from_vr) EXPECT(fmi2GetReal(a, &spec.step_vr, 1, &h), FMI_OK);
+    if (spec.step_from_vr) TALLY(fmi2GetReal(a, &spec.step_vr, 1, &h), FMI_OK);
     printf("step %016" PRIx64 "\n", bits(h));
     before = messages;
-    EXPECT(fmi2DoStep(a, t + h, h, 1), FMI_ERROR); /* a wrong communication point */
+    TALLY(fmi2DoStep(a, t + h, h, 1), FMI_ERROR); /* a wrong communication point */
     if (messages == before) { fprintf(stderr, "the misplaced doStep logged nothing\n"); failures++; }
 
     /* 2. The samples. */
     for (long k = 1; k <= spec.steps; k++) {
-        EXPECT(fmi2DoStep(a, t, h, 1), FMI_OK);
+        TALLY(fmi2DoStep(a, t, h, 1), FMI_OK);
         t += h;
         sample_line(fmi2GetReal, a, &spec, buffer, "s", k, row);
     }
@@ -266,34 +165,32 @@ int main(int argc, char **argv) {
     enum { R = 20 };
     uint64_t first[R], again[R], other[R];
     fmi2FMUstate saved = NULL, restored = NULL, copied = NULL;
-    EXPECT(fmi2GetFMUstate(a, &saved), FMI_OK);
+    TALLY(fmi2GetFMUstate(a, &saved), FMI_OK);
     size_t size = 0;
-    EXPECT(fmi2SerializedFMUstateSize(a, saved, &size), FMI_OK);
-    char *bytes = malloc(size ? size : 1);
-    EXPECT(fmi2SerializeFMUstate(a, saved, bytes, size), FMI_OK);
+    char *bytes = NULL;
+    TALLY(fmi2_serialize(a, saved, &bytes, &size), FMI_OK);
     printf("state %zu bytes\n", size);
     double t_saved = t;
     for (int k = 0; k < R; k++, t += h) {
-        EXPECT(fmi2DoStep(a, t, h, 1), FMI_OK);
+        TALLY(fmi2DoStep(a, t, h, 1), FMI_OK);
         first[k] = sample_line(fmi2GetReal, a, &spec, buffer, "r", k + 1, row);
     }
-    EXPECT(fmi2DeSerializeFMUstate(a, bytes, size, &restored), FMI_OK);
-    EXPECT(fmi2SetFMUstate(a, restored), FMI_OK);
+    TALLY(fmi2DeSerializeFMUstate(a, bytes, size, &restored), FMI_OK);
+    TALLY(fmi2SetFMUstate(a, restored), FMI_OK);
     t = t_saved;
     for (int k = 0; k < R; k++, t += h) {
-        EXPECT(fmi2DoStep(a, t, h, 1), FMI_OK);
+        TALLY(fmi2DoStep(a, t, h, 1), FMI_OK);
         again[k] = sample_line(fmi2GetReal, a, &spec, buffer, "q", k + 1, row);
     }
-    fmi2Component b = fmi2Instantiate("b", 1, spec.guid, NULL, &cb, 0, 0);
+    fmi2Component b = fmi2Instantiate("b", 1, spec.guid, NULL, &fmi2_callbacks, 0, 0);
     if (!b) { fprintf(stderr, "the second fmi2Instantiate returned NULL\n"); return 1; }
-    EXPECT(fmi2SetupExperiment(b, 0, 0.0, 0.0, 0, 0.0), FMI_OK);
-    EXPECT(fmi2EnterInitializationMode(b), FMI_OK);
-    EXPECT(fmi2ExitInitializationMode(b), FMI_OK);
-    EXPECT(fmi2DeSerializeFMUstate(b, bytes, size, &copied), FMI_OK);
-    EXPECT(fmi2SetFMUstate(b, copied), FMI_OK);
+    TALLY(fmi2_setup_and_enter(b), FMI_OK);
+    TALLY(fmi2ExitInitializationMode(b), FMI_OK);
+    TALLY(fmi2DeSerializeFMUstate(b, bytes, size, &copied), FMI_OK);
+    TALLY(fmi2SetFMUstate(b, copied), FMI_OK);
     t = t_saved;
     for (int k = 0; k < R; k++, t += h) {
-        EXPECT(fmi2DoStep(b, t, h, 1), FMI_OK);
+        TALLY(fmi2DoStep(b, t, h, 1), FMI_OK);
         other[k] = sample_line(fmi2GetReal, b, &spec, buffer, "b", k + 1, row);
     }
     if (memcmp(first, again, sizeof first) || memcmp(first, other, sizeof first)) {
@@ -304,17 +201,17 @@ int main(int argc, char **argv) {
         fmi2FMUstate corrupt = NULL;
         bytes[size / 2] ^= 1;
         before = messages;
-        EXPECT(fmi2DeSerializeFMUstate(a, bytes, size, &corrupt), FMI_ERROR);
+        TALLY(fmi2DeSerializeFMUstate(a, bytes, size, &corrupt), FMI_ERROR);
         if (messages == before) { fprintf(stderr, "the corrupted state logged nothing\n"); failures++; }
     }
     free(bytes);
 
     /* 4. The end of the life cycle. */
-    EXPECT(fmi2FreeFMUstate(a, &saved), FMI_OK);
-    EXPECT(fmi2FreeFMUstate(a, &restored), FMI_OK);
-    EXPECT(fmi2FreeFMUstate(b, &copied), FMI_OK);
-    EXPECT(fmi2Terminate(a), FMI_OK);
-    EXPECT(fmi2Terminate(b), FMI_OK);
+    TALLY(fmi2FreeFMUstate(a, &saved), FMI_OK);
+    TALLY(fmi2FreeFMUstate(a, &restored), FMI_OK);
+    TALLY(fmi2FreeFMUstate(b, &copied), FMI_OK);
+    TALLY(fmi2Terminate(a), FMI_OK);
+    TALLY(fmi2Terminate(b), FMI_OK);
     fmi2FreeInstance(a);
     fmi2FreeInstance(b);
     close_library(lib);
