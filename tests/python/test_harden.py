@@ -15,6 +15,7 @@ one-line summary and a log with the traceback).
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import os
@@ -313,27 +314,36 @@ def test_every_bad_input_is_one_line_exit_2_and_nothing_changes(root, capsys, ba
     assert snapshot(root) == before
 
 
-def test_the_notebook_api_refuses_with_the_same_lines(tmp_path):
+# (what the notebook API is called with, given the FMU and an output folder; the start of the
+#  UsageError's message, a regular expression)
+NOTEBOOK_CASES = [
+    (lambda g, fmu, out: g.sweep(fmu, "omega", [0.9, 1.0], settings={"m1": -1}),
+     r"^m1: -1: allowed \(0, inf\)"),
+    (lambda g, fmu, out: g.sweep(fmu, "z1", [16.5, 17], record=16),
+     r"^values z1: 16\.5: an Integer in \[1, 100000\]"),
+    (lambda g, fmu, out: g.sweep(fmu, "omega", [-1, 1.0], record=16),
+     r"^values omega: -1: allowed \(0, 1000\]"),
+    (lambda g, fmu, out: g.sweep(fmu, "omega", [0.9], record=1),
+     r"^record: 1: a whole number in \[8, "),
+    (lambda g, fmu, out: g.plane(fmu, "En:0.3:1.6:2", "b:0:0.12:2", record=16, kmax=0),
+     r"^--kmax: 0: "),
+    (lambda g, fmu, out: g.plane(fmu, "z1:20:30:2", "b:0:0.12:2", record=16),
+     r"^--x z1: z1:20:30:2: an Integer axis"),
+    (lambda g, fmu, out: g.plane(fmu, "En:0.3:1.6:2", "b:0:0.12:2", record=16, out=out,
+                                 settings={"En": "nan"}),
+     r"^--set En: nan: "),
+]
+
+
+@pytest.mark.parametrize("call, message", NOTEBOOK_CASES,
+                         ids=[m.split(":")[0].lstrip("^") for _, m in NOTEBOOK_CASES])
+def test_the_notebook_api_refuses_with_the_same_lines(tmp_path, call, message):
     import gearsim
     from gearsim.settings import UsageError
 
-    fmu = str(fmu_path())
-    with pytest.raises(UsageError, match=r"^m1: -1: allowed \(0, inf\)"):
-        gearsim.sweep(fmu, "omega", [0.9, 1.0], settings={"m1": -1})
-    with pytest.raises(UsageError, match=r"^values z1: 16\.5: an Integer in \[1, 100000\]"):
-        gearsim.sweep(fmu, "z1", [16.5, 17], record=16)
-    with pytest.raises(UsageError, match=r"^values omega: -1: allowed \(0, 1000\]"):
-        gearsim.sweep(fmu, "omega", [-1, 1.0], record=16)
-    with pytest.raises(UsageError, match=r"^record: 1: a whole number in \[8, "):
-        gearsim.sweep(fmu, "omega", [0.9], record=1)
-    with pytest.raises(UsageError, match=r"^--kmax: 0: "):
-        gearsim.plane(fmu, "En:0.3:1.6:2", "b:0:0.12:2", record=16, kmax=0)
-    with pytest.raises(UsageError, match=r"^--x z1: z1:20:30:2: an Integer axis"):
-        gearsim.plane(fmu, "z1:20:30:2", "b:0:0.12:2", record=16)
     out = tmp_path / "plane"
-    with pytest.raises(UsageError, match=r"^--set En: nan: "):
-        gearsim.plane(fmu, "En:0.3:1.6:2", "b:0:0.12:2", record=16, out=out,
-                      settings={"En": "nan"})
+    with pytest.raises(UsageError, match=message):
+        call(gearsim, str(fmu_path()), out)
     assert not out.exists()
 
 
@@ -500,6 +510,34 @@ def test_a_disk_that_fills_during_the_run_is_one_line(small_disk, capsys):
 # ------------------------------------------------------------------------------------------------
 
 
+def _interrupt(cmd, ready, sig, *, env=None, wait=90.0, poll=0.02, again=False, check=None):
+    """Runs ``cmd`` in a session of its own and, once ``ready(proc)`` holds (within ``wait``
+    seconds, polled every ``poll``), sends ``sig`` to its process group: the run must still be
+    going then, and ``check()`` (if given) must pass. ``again``: a second signal 50 ms later
+    if it is still running. Returns the exit status and stderr."""
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    deadline = time.monotonic() + wait
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ready(proc):
+                break
+            time.sleep(poll)
+        assert proc.poll() is None, "finished before the signal"
+        if check is not None:
+            check()
+        os.killpg(proc.pid, sig)
+        if again:
+            time.sleep(0.05)
+            if proc.poll() is None:
+                os.killpg(proc.pid, sig)  # a second signal is ignored while it winds down
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    return proc.returncode, err.decode(errors="replace")
+
+
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=["SIGINT", "SIGTERM"])
 def test_a_signal_stops_a_plane_once_cleanly_and_it_resumes(tmp_path, sig, status):
@@ -509,25 +547,9 @@ def test_a_signal_stops_a_plane_once_cleanly_and_it_resumes(tmp_path, sig, statu
     cmd = [str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:8", "--y", "b:0:0.12:2",
            "--block", "1x1", "--workers", "0", "--transient", "400", "--record", "64",
            "--lyapunov", "0", "--no-progress", *FAST, "--out", str(out)]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
-    deadline = time.monotonic() + 90
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if len(list((out / "blocks").glob("block_*.npz"))) >= 2:
-                break
-            time.sleep(0.02)
-        assert proc.poll() is None, "finished before the signal"
-        os.killpg(proc.pid, sig)
-        time.sleep(0.05)
-        if proc.poll() is None:
-            os.killpg(proc.pid, sig)  # a second signal is ignored while it winds down
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    err = err.decode(errors="replace")
-    assert proc.returncode == status, err
+    code, err = _interrupt(cmd, lambda _: len(list((out / "blocks").glob("block_*.npz"))) >= 2,
+                           sig, env=env, again=True)
+    assert code == status, err
     assert "Traceback" not in err, err
     assert err.strip().splitlines()[-1] == f"gear plane: stopped by {sig.name}", err
     assert err.count("stopped by") == 1, err
@@ -552,22 +574,9 @@ def test_an_interrupted_new_plane_leaves_the_earlier_one_whole_and_resumes(tmp_p
     cmd = [str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:8", "--y", "b:0:0.12:2",
            "--block", "1x1", "--workers", "0", "--transient", "400", "--record", "64",
            "--lyapunov", "0", "--no-progress", *FAST, "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
-    deadline = time.monotonic() + 90
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if len(list(out.glob(".blocks.*.tmp/block_*.npz"))) >= 2:
-                break
-            time.sleep(0.02)
-        assert proc.poll() is None, "finished before the signal"
-        os.killpg(proc.pid, sig)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    err = err.decode(errors="replace")
-    assert proc.returncode in ((130,) if sig == signal.SIGINT else (-9, 137)), err
+    code, err = _interrupt(cmd, lambda _: len(list(out.glob(".blocks.*.tmp/block_*.npz"))) >= 2,
+                           sig)
+    assert code in ((130,) if sig == signal.SIGINT else (-9, 137)), err
     # Every file of the earlier plane as it was; the new one's blocks beside it.
     now = snapshot(out)
     assert {k: v for k, v in now.items() if not k.startswith(".blocks.")} == before
@@ -626,23 +635,11 @@ def test_a_signal_stops_a_sweep_and_the_earlier_result_stays(tmp_path, sig, stat
     first = subprocess.run(base + ["--num", "2"], capture_output=True, text=True, timeout=120)
     assert first.returncode == 0, first.stderr
     before = snapshot(out)
-    proc = subprocess.Popen(base + ["--num", "60"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)
     part = out / "summary.csv.part"
-    deadline = time.monotonic() + 60
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if part.is_file() and len(part.read_text().splitlines()) >= 3:
-                break
-            time.sleep(0.01)
-        assert proc.poll() is None, "finished before the signal"
-        os.killpg(proc.pid, sig)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    err = err.decode(errors="replace")
-    assert proc.returncode == status, err
+    code, err = _interrupt(base + ["--num", "60"],
+                           lambda _: part.is_file() and len(part.read_text().splitlines()) >= 3,
+                           sig, wait=60, poll=0.01)
+    assert code == status, err
     assert "Traceback" not in err and err.strip().splitlines()[-1] == \
         f"gear sweep: stopped by {sig.name}", err
     now = snapshot(out)
@@ -650,8 +647,10 @@ def test_a_signal_stops_a_sweep_and_the_earlier_result_stays(tmp_path, sig, stat
         assert now[name] == data, name
 
 
-def test_a_scheduler_without_workers_is_one_line(tmp_path):
-    pytest.importorskip("distributed")
+@contextlib.contextmanager
+def _dask_scheduler():
+    """A dask scheduler on a free local port, accepting connections (within 30 s): yields its
+    address; stopped afterwards."""
     import socket
 
     with socket.socket() as s:
@@ -668,61 +667,49 @@ def test_a_scheduler_without_workers_is_one_line(tmp_path):
                 break
             except OSError:
                 time.sleep(0.2)
-        env = {**os.environ, "GEARSIM_WORKERS_WAIT_S": "2"}
-        r = subprocess.run([str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:2",
-                            "--y", "b:0:0.12:2", "--record", "16", "--no-progress",
-                            "--scheduler", f"tcp://127.0.0.1:{port}",
-                            "--out", str(tmp_path / "plane")],
-                           env=env, capture_output=True, text=True, timeout=120)
+        yield f"tcp://127.0.0.1:{port}"
     finally:
         sched.terminate()
         sched.wait(timeout=30)
+
+
+def test_a_scheduler_without_workers_is_one_line(tmp_path):
+    pytest.importorskip("distributed")
+    with _dask_scheduler() as address:
+        env = {**os.environ, "GEARSIM_WORKERS_WAIT_S": "2"}
+        r = subprocess.run([str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:2",
+                            "--y", "b:0:0.12:2", "--record", "16", "--no-progress",
+                            "--scheduler", address, "--out", str(tmp_path / "plane")],
+                           env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
     assert r.stderr.strip().splitlines()[-1] == (
-        f"gear plane: --scheduler: tcp://127.0.0.1:{port}: a scheduler with workers (none "
+        f"gear plane: --scheduler: {address}: a scheduler with workers (none "
         "joined within 2 s)"), r.stderr
     assert "Traceback" not in r.stderr
 
 
 def test_workers_that_cannot_import_the_harness_are_one_line_and_nothing_written(tmp_path):
     pytest.importorskip("distributed")
-    import socket
     import sysconfig
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    address = f"tcp://127.0.0.1:{port}"
-    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
-                              "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     # A worker from the same interpreter without its site initialisation (-S): dask and numpy
     # come from PYTHONPATH, the harness (installed through a .pth file) is missing.
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["PYTHONPATH"] = sysconfig.get_paths()["purelib"]
-    worker = None
-    try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
-            except OSError:
-                time.sleep(0.2)
+    out = tmp_path / "plane"
+    with _dask_scheduler() as address:
         worker = subprocess.Popen([sys.executable, "-S", "-m", "distributed.cli.dask_worker",
                                    address, "--nthreads", "1", "--no-nanny", "--no-dashboard"],
                                   cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
                                   stderr=subprocess.DEVNULL)
-        out = tmp_path / "plane"
-        r = subprocess.run([str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:2",
-                            "--y", "b:0:0.12:2", "--record", "16", "--no-progress",
-                            "--scheduler", address, "--out", str(out)],
-                           capture_output=True, text=True, timeout=120)
-    finally:
-        for p in (worker, sched):
-            if p is not None:
-                p.terminate()
-                p.wait(timeout=30)
+        try:
+            r = subprocess.run([str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:2",
+                                "--y", "b:0:0.12:2", "--record", "16", "--no-progress",
+                                "--scheduler", address, "--out", str(out)],
+                               capture_output=True, text=True, timeout=120)
+        finally:
+            worker.terminate()
+            worker.wait(timeout=30)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr
@@ -761,22 +748,10 @@ def test_ctrl_c_stops_a_plane_on_a_local_cluster_without_worker_tracebacks(tmp_p
     cmd = [str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:6", "--y", "b:0:0.12:4",
            "--block", "1x1", "--workers", "2", "--transient", "6000", "--record", "64",
            "--lyapunov", "0", "--no-progress", *FAST, "--out", str(out)]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
-    deadline = time.monotonic() + 120
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if list((out / "blocks").glob("block_*.npz")):
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, "finished before the signal"
-        os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole group
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    err = err.decode(errors="replace")
-    assert proc.returncode == 130, err
+    # SIGINT to the whole group, as Ctrl-C in a terminal.
+    code, err = _interrupt(cmd, lambda _: list((out / "blocks").glob("block_*.npz")),
+                           signal.SIGINT, env=env, wait=120, poll=0.05)
+    assert code == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1] == "gear plane: stopped by SIGINT", err
     # No extracted FMU is left behind, neither the client's nor the workers'.
@@ -833,24 +808,21 @@ def test_ctrl_c_while_a_local_cluster_starts_stops_it_cleanly(tmp_path):
     cmd = [str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:6", "--y", "b:0:0.12:4",
            "--block", "1x1", "--workers", "2", "--transient", "6000", "--record", "64",
            "--lyapunov", "0", "--no-progress", *FAST, "--out", str(out)]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
-    deadline = time.monotonic() + 120
-    try:
-        workers: list[int] = []
-        while time.monotonic() < deadline and proc.poll() is None and not workers:
-            if "python" in os.path.basename(os.readlink(f"/proc/{proc.pid}/exe")):
-                workers = _children(proc.pid)  # the cluster's first processes are starting
-            time.sleep(0.005)
-        assert proc.poll() is None and workers, "no cluster process seen"
+    workers: list[int] = []
+
+    def starting(proc) -> bool:
+        if "python" in os.path.basename(os.readlink(f"/proc/{proc.pid}/exe")):
+            workers[:] = _children(proc.pid)  # the cluster's first processes are starting
+        return bool(workers)
+
+    def not_started() -> None:
+        assert workers, "no cluster process seen"
         assert not list(out.glob("blocks/block_*.npz")), "the cluster had started already"
-        os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole group
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    err = err.decode(errors="replace")
-    assert proc.returncode == 130, err
+
+    # SIGINT to the whole group, as Ctrl-C in a terminal.
+    code, err = _interrupt(cmd, starting, signal.SIGINT, env=env, wait=120, poll=0.005,
+                           check=not_started)
+    assert code == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1] == "gear plane: stopped by SIGINT", err
     assert err.count("stopped by") == 1, err
