@@ -17,7 +17,13 @@ pub struct ModelEntry {
     /// The "equations in brief" section of the FMU's `documentation/index.html` (HTML), if
     /// one is written for the model.
     pub equations: Option<&'static str>,
+    /// The account of the model (equations, parameters, ports, numerics; Markdown), shipped
+    /// in its FMU as `documentation/model.md`.
+    pub document: &'static str,
 }
+
+/// The account of CombiningGear and of its validation model SpurGearPair.
+const GEAR_DOCUMENT: &str = include_str!("../modelDescription/documentation/model.md");
 
 /// Every model of the library; the first is the FMU this crate is named after.
 pub static MODELS: &[ModelEntry] = &[
@@ -26,30 +32,35 @@ pub static MODELS: &[ModelEntry] = &[
         new: || Box::new(crate::gear::GearSlave::new()),
         description_path: "modelDescription/modelDescription.xml",
         equations: Some(include_str!("doc/CombiningGear-equations.html")),
+        document: GEAR_DOCUMENT,
     },
     ModelEntry {
         info: &crate::spur::SPUR_INFO,
         new: || Box::new(crate::spur::SpurSlave::new()),
         description_path: "modelDescription/SpurGearPair/modelDescription.xml",
         equations: None,
+        document: GEAR_DOCUMENT,
     },
     ModelEntry {
         info: &crate::partners::motor::MOTOR_INFO,
         new: || Box::new(crate::partners::motor::MotorSlave::new()),
         description_path: "modelDescription/Motor/modelDescription.xml",
         equations: Some(include_str!("doc/Motor-equations.html")),
+        document: include_str!("../modelDescription/Motor/documentation/model.md"),
     },
     ModelEntry {
         info: &crate::partners::load::LOAD_INFO,
         new: || Box::new(crate::partners::load::LoadSlave::new()),
         description_path: "modelDescription/Load/modelDescription.xml",
         equations: Some(include_str!("doc/Load-equations.html")),
+        document: include_str!("../modelDescription/Load/documentation/model.md"),
     },
     ModelEntry {
         info: &crate::partners::shaft::SHAFT_INFO,
         new: || Box::new(crate::partners::shaft::ShaftSlave::new()),
         description_path: "modelDescription/Shaft/modelDescription.xml",
         equations: Some(include_str!("doc/Shaft-equations.html")),
+        document: include_str!("../modelDescription/Shaft/documentation/model.md"),
     },
 ];
 

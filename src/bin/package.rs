@@ -18,7 +18,7 @@
 //! Each `<Identifier>.fmu` holds exactly `modelDescription.xml`,
 //! `binaries/linux64/<Identifier>.so`, with `--win64-lib` also
 //! `binaries/win64/<Identifier>.dll`, `documentation/index.html` and
-//! `documentation/model.md` (the account of the model, [`MODEL_DOCUMENT`]). The archive is
+//! `documentation/model.md` (the account of the model, the registry's `document`). The archive is
 //! deterministic (fixed timestamps and permissions, fixed order), so packaging the same
 //! inputs twice gives identical bytes.
 #![forbid(unsafe_code)]
@@ -35,10 +35,6 @@ use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
 type Failure = Box<dyn Error>;
-
-/// The repository's account of the model (equations, parameters, conventions, numerics,
-/// differences from the paper), shipped in every FMU as `documentation/model.md`.
-const MODEL_DOCUMENT: &str = include_str!("../../modelDescription/documentation/model.md");
 
 const USAGE: &str = "usage: package [--check] [--lib PATH] [--win64-lib PATH] [--out DIR]
 
@@ -272,10 +268,8 @@ fn zip_fmu(
         entries.push((binary.entry(info.identifier), &binary.bytes));
     }
     entries.push(("documentation/index.html".to_owned(), html.as_bytes()));
-    entries.push((
-        "documentation/model.md".to_owned(),
-        MODEL_DOCUMENT.as_bytes(),
-    ));
+    let document = by_identifier(info.identifier).map_or("", |m| m.document);
+    entries.push(("documentation/model.md".to_owned(), document.as_bytes()));
     let mut zip = ZipWriter::new(std::io::Cursor::new(Vec::new()));
     for (name, bytes) in entries {
         let permissions = if name.starts_with("binaries/") {
@@ -444,8 +438,8 @@ fn documentation(info: &ModelInfo, binaries: &[Binary]) -> String {
         },
     );
     h.push_str(
-        "<p>The model, its equations, parameters, conventions, numerical method and differences \
-         from the paper it follows: <a href=\"model.md\"><code>model.md</code></a> in this folder.</p>\n",
+        "<p>The account of the model, its equations, parameters, ports and numerical method: \
+         <a href=\"model.md\"><code>model.md</code></a> in this folder.</p>\n",
     );
     if let Some(equations) = by_identifier(info.identifier).and_then(|m| m.equations) {
         h.push_str(equations);

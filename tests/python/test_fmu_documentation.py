@@ -1,10 +1,12 @@
-"""The account of the model ships inside every packaged FMU and stands on its own.
+"""The account of each model ships inside its packaged FMU and stands on its own.
 
-``modelDescription/documentation/model.md`` is copied by the packager into each FMU as
-``documentation/model.md`` and linked from the generated ``documentation/index.html``. These
-tests check that the packaged copy is the repository's file byte for byte, that it names the
-paper the model follows, that it cites nothing outside the repository, and that every
-parameter and input a user can set appears in it under its FMI name.
+``modelDescription/documentation/model.md`` (CombiningGear, SpurGearPair) and
+``modelDescription/<Name>/documentation/model.md`` (the partners Motor, Load, Shaft) are copied
+by the packager into their FMUs as ``documentation/model.md`` and linked from the generated
+``documentation/index.html``. These tests check that the packaged copy is the repository's file
+byte for byte, that the gear's names the paper the model follows and cites nothing outside the
+repository, that every parameter and input a user can set appears in it under its FMI name
+(for a partner: every variable), and that a partner's index lists its own variables.
 """
 
 from __future__ import annotations
@@ -75,3 +77,49 @@ def test_every_settable_variable_is_documented_under_its_fmi_name(packaged):
     assert settable, "no parameters found"
     missing = [n for n in settable if n not in documented]
     assert not missing, f"parameters or inputs of {md.modelName} missing from model.md: {missing}"
+
+
+# ------------------------------------------------------------------------------------------------
+# The drivetrain partners: each FMU documents its own model
+# ------------------------------------------------------------------------------------------------
+
+PARTNERS = ("Motor", "Load", "Shaft")
+
+
+@pytest.fixture(scope="module", params=PARTNERS)
+def partner(request):
+    name = request.param
+    path = ROOT / "target" / "fmu" / f"{name}.fmu"
+    if not path.is_file():
+        pytest.fail(f"{path} not found: run ./scripts/package first", pytrace=False)
+    return name, path, ROOT / "modelDescription" / name / "documentation" / "model.md"
+
+
+def test_every_partner_fmu_carries_its_own_document(partner):
+    name, path, document = partner
+    with zipfile.ZipFile(path) as z:
+        packaged = z.read("documentation/model.md")
+        index = z.read("documentation/index.html").decode("utf-8")
+    assert packaged == document.read_bytes()
+    text = packaged.decode("utf-8")
+    assert text.startswith(f"# {name} — "), text[:80]
+    # Not the gear's account.
+    assert PAPER_TITLE not in " ".join(text.split())
+    assert packaged != DOCUMENT.read_bytes()
+    assert 'href="model.md"' in index and f"<h1>{name}</h1>" in index
+
+
+def test_every_partner_variable_is_documented_and_in_its_index(partner):
+    name, path, document = partner
+    text = document.read_text(encoding="utf-8")
+    documented = set(re.findall(r"`([A-Za-z_][A-Za-z0-9_]*)`", text))
+    md = read_model_description(str(path))
+    assert md.modelName == name
+    names = [v.name for v in md.modelVariables]
+    missing = [n for n in names if n not in documented]
+    assert not missing, f"variables of {name} missing from its model.md: {missing}"
+    with zipfile.ZipFile(path) as z:
+        index = z.read("documentation/index.html").decode("utf-8")
+    # The index's variable table is rendered from the model's own table, row by row.
+    rows = re.findall(r'<tr><td class="n">([^<]+)</td><td>(\d+)</td>', index)
+    assert rows == [(v.name, str(v.valueReference)) for v in md.modelVariables], rows
