@@ -850,6 +850,18 @@ pub(crate) fn check_table<R: Row>() {
     }
 }
 
+/// A fresh slave of the table's model with the Real values `settings` set, initialized.
+#[cfg(test)]
+pub(crate) fn initialized_with<R: Row>(settings: &[(R, f64)]) -> R::Slave {
+    use crate::slave::Slave;
+    let mut s = R::Slave::default();
+    for &(v, x) in settings {
+        s.set_real(v.variable().vr, x);
+    }
+    s.initialize().expect("initialize");
+    s
+}
+
 /// Declares a model's variables, one row each, and generates from the rows everything
 /// else about them: the value-reference enum, the table of [`Variable`]s, the getters and
 /// setters of every type, the refusal of variables that cannot be set, the finiteness

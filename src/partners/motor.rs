@@ -242,12 +242,7 @@ mod tests {
     use super::*;
 
     fn motor(settings: &[(MotorVar, f64)]) -> MotorSlave {
-        let mut s = MotorSlave::new();
-        for &(v, x) in settings {
-            s.set_real(v as u32, x);
-        }
-        s.initialize().expect("initialize");
-        s
+        crate::variables::initialized_with(settings)
     }
 
     #[test]

@@ -234,12 +234,7 @@ mod tests {
     use super::*;
 
     fn shaft(settings: &[(ShaftVar, f64)]) -> ShaftSlave {
-        let mut s = ShaftSlave::new();
-        for &(v, x) in settings {
-            s.set_real(v as u32, x);
-        }
-        s.initialize().expect("initialize");
-        s
+        crate::variables::initialized_with(settings)
     }
 
     #[test]
