@@ -16,8 +16,10 @@
 //! named after FMI functions assume it was.
 #![forbid(unsafe_code)]
 
+mod fmi3;
 mod me;
 
+pub use fmi3::{fmi3_state_name, Fmi3Function, Interfaces};
 pub use me::EventInfo;
 
 use crate::slave::{Slave, SlaveError};

@@ -30,6 +30,7 @@ pub mod description;
 pub mod engine;
 pub mod ensemble;
 pub mod fmi2;
+pub mod fmi3;
 pub mod gear;
 pub mod instance;
 pub mod me;

@@ -486,7 +486,7 @@ export! {
 ///
 /// # Safety
 /// `slot` is valid for reads and writes; `*slot` is NULL or a handle from this library.
-unsafe fn store_state(slot: *mut fmi2FMUstate, saved: SavedState) {
+pub(crate) unsafe fn store_state(slot: *mut fmi2FMUstate, saved: SavedState) {
     // SAFETY: the caller checked `slot` is non-NULL and valid.
     let existing = unsafe { *slot };
     if existing.is_null() {
@@ -503,7 +503,7 @@ unsafe fn store_state(slot: *mut fmi2FMUstate, saved: SavedState) {
 ///
 /// # Safety
 /// `state` is NULL or a live handle from this library.
-unsafe fn saved_state<'a>(
+pub(crate) unsafe fn saved_state<'a>(
     state: fmi2FMUstate,
     function: &'static str,
 ) -> Result<&'a SavedState, FmuError> {

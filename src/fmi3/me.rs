@@ -1,0 +1,214 @@
+//! The FMI 3.0 Model Exchange exports (FMI 3.0 §3.2), each a thin shell over the Model
+//! Exchange methods of [`crate::instance::Instance`] (`instance/me.rs`), which FMI 2.0 uses
+//! too. The counts are checked here, under the FMI 3.0 argument names.
+
+use super::boundary::Component;
+use super::types::*;
+use super::{ok, with_instance};
+use crate::fmi2::boundary::{slice, slice_mut, write_out};
+use crate::instance::{Fmi3Function, FmuError, FmuResult};
+use fmi3Status::fmi3OK;
+
+/// Fails unless `n` (argument `argument` of `f`) is `expected`, the model's number of
+/// `what`.
+fn check_count(
+    c: &Component,
+    f: Fmi3Function,
+    argument: &str,
+    n: usize,
+    expected: usize,
+    what: &str,
+) -> FmuResult<()> {
+    if n == expected {
+        Ok(())
+    } else {
+        Err(FmuError::Argument(format!(
+            "{}: {argument} = {n}, but {} has {expected} {what}; allowed: {expected}",
+            f.name(),
+            c.instance.info().identifier
+        )))
+    }
+}
+
+export! {
+    /// `fmi3EnterContinuousTimeMode`.
+    ///
+    /// # Safety
+    /// `c` as for every function.
+    fn fmi3EnterContinuousTimeMode(c) |c, f| {
+        c.instance.enter_continuous_time_mode().map(ok)
+    }
+}
+
+export! {
+    /// `fmi3UpdateDiscreteStates`: the models have no discrete states and no time events,
+    /// and the vector field is continuous across the backlash boundaries, so every answer
+    /// is false. The out-arguments are written on success only.
+    ///
+    /// # Safety
+    /// The six out-pointers are NULL or valid for a write.
+    fn fmi3UpdateDiscreteStates(
+        c,
+        discreteStatesNeedUpdate: *mut fmi3Boolean,
+        terminateSimulation: *mut fmi3Boolean,
+        nominalsOfContinuousStatesChanged: *mut fmi3Boolean,
+        valuesOfContinuousStatesChanged: *mut fmi3Boolean,
+        nextEventTimeDefined: *mut fmi3Boolean,
+        nextEventTime: *mut fmi3Float64,
+    ) |c, f| {
+        let flags = [
+            (discreteStatesNeedUpdate, "discreteStatesNeedUpdate"),
+            (terminateSimulation, "terminateSimulation"),
+            (nominalsOfContinuousStatesChanged, "nominalsOfContinuousStatesChanged"),
+            (valuesOfContinuousStatesChanged, "valuesOfContinuousStatesChanged"),
+            (nextEventTimeDefined, "nextEventTimeDefined"),
+        ];
+        for (p, argument) in flags {
+            if p.is_null() {
+                return Err(FmuError::Null { function: f.name(), argument });
+            }
+        }
+        if nextEventTime.is_null() {
+            return Err(FmuError::Null { function: f.name(), argument: "nextEventTime" });
+        }
+        let info = c.instance.new_discrete_states()?;
+        let values = [
+            info.new_discrete_states_needed,
+            info.terminate_simulation,
+            info.nominals_changed,
+            info.values_changed,
+            info.next_event_time.is_some(),
+        ];
+        // SAFETY: all six checked non-NULL; valid for writes per the standard.
+        unsafe {
+            for ((p, _), v) in flags.into_iter().zip(values) {
+                p.write(boolean(v));
+            }
+            nextEventTime.write(info.next_event_time.unwrap_or(0.0));
+        }
+        Ok(fmi3OK)
+    }
+}
+
+export! {
+    /// `fmi3CompletedIntegratorStep`: never asks for an event or the end; the
+    /// out-arguments are written on success only.
+    ///
+    /// # Safety
+    /// `enterEventMode` and `terminateSimulation` are NULL or valid for a write.
+    fn fmi3CompletedIntegratorStep(
+        c,
+        _noSetFMUStatePriorToCurrentPoint: fmi3Boolean,
+        enterEventMode: *mut fmi3Boolean,
+        terminateSimulation: *mut fmi3Boolean,
+    ) |c, f| {
+        for (p, argument) in [(enterEventMode, "enterEventMode"), (terminateSimulation, "terminateSimulation")] {
+            if p.is_null() {
+                return Err(FmuError::Null { function: f.name(), argument });
+            }
+        }
+        let (event, terminate) = c.instance.completed_integrator_step()?;
+        // SAFETY: both checked non-NULL; valid for writes per the standard.
+        unsafe {
+            enterEventMode.write(boolean(event));
+            terminateSimulation.write(boolean(terminate));
+        }
+        Ok(fmi3OK)
+    }
+}
+
+export! {
+    /// `fmi3SetTime` `[s]`.
+    ///
+    /// # Safety
+    /// `c` as for every function.
+    fn fmi3SetTime(c, time: fmi3Float64) |c, f| {
+        c.trace(|| format!("{}(time={time})", f.name()));
+        c.instance.set_time(time).map(ok)
+    }
+}
+
+export! {
+    /// `fmi3SetContinuousStates`: all or nothing.
+    ///
+    /// # Safety
+    /// `continuousStates` points to `nContinuousStates` values, or the count is 0.
+    fn fmi3SetContinuousStates(
+        c,
+        continuousStates: *const fmi3Float64,
+        nContinuousStates: usize,
+    ) |c, f| {
+        // SAFETY: the count of values per the standard; NULL handled by the helper.
+        let x = unsafe { slice(continuousStates, nContinuousStates, f.name(), "continuousStates")? };
+        c.trace(|| format!("{}(continuousStates={x:?})", f.name()));
+        check_count(c, f, "nContinuousStates", x.len(), c.instance.state_count(), "continuous states")?;
+        c.instance.set_continuous_states(x).map(ok)
+    }
+}
+
+/// Declares a getter of a Model Exchange vector: `fmi3Name(c, argument, count)`, the count
+/// checked against the model's, filled by one instance method on success only.
+macro_rules! vector_getter {
+    ($(#[$meta:meta])* fn $name:ident($arg:ident, $count:ident) => $method:ident, $expected:ident, $what:literal) => {
+        export! {
+            $(#[$meta])*
+            ///
+            /// # Safety
+            #[doc = concat!("`", stringify!($arg), "` points to `", stringify!($count), "` writable values, or `", stringify!($count), "` is 0.")]
+            fn $name(c, $arg: *mut fmi3Float64, $count: usize) |c, f| {
+                // SAFETY: the count of writable values per the standard; NULL handled by
+                // the helper.
+                let out = unsafe { slice_mut($arg, $count, f.name(), stringify!($arg))? };
+                check_count(c, f, stringify!($count), $count, c.instance.$expected(), $what)?;
+                let mut values = vec![0.0; out.len()];
+                c.instance.$method(&mut values)?;
+                out.copy_from_slice(&values);
+                Ok(fmi3OK)
+            }
+        }
+    };
+}
+
+vector_getter! {
+    /// `fmi3GetContinuousStateDerivatives` (each state's unit per second).
+    fn fmi3GetContinuousStateDerivatives(derivatives, nContinuousStates) => derivatives, state_count, "continuous states"
+}
+
+vector_getter! {
+    /// `fmi3GetEventIndicators`.
+    fn fmi3GetEventIndicators(eventIndicators, nEventIndicators) => event_indicators, event_indicator_count, "event indicators"
+}
+
+vector_getter! {
+    /// `fmi3GetContinuousStates`.
+    fn fmi3GetContinuousStates(continuousStates, nContinuousStates) => continuous_states, state_count, "continuous states"
+}
+
+vector_getter! {
+    /// `fmi3GetNominalsOfContinuousStates`.
+    fn fmi3GetNominalsOfContinuousStates(nominals, nContinuousStates) => nominals, state_count, "continuous states"
+}
+
+export! {
+    /// `fmi3GetNumberOfEventIndicators`.
+    ///
+    /// # Safety
+    /// `nEventIndicators` is NULL or valid for a write.
+    fn fmi3GetNumberOfEventIndicators(c, nEventIndicators: *mut usize) |c, f| {
+        let n = c.instance.event_indicator_count();
+        // SAFETY: per this function's contract; NULL checked by the helper.
+        unsafe { write_out(nEventIndicators, n, f.name(), "nEventIndicators") }.map(ok)
+    }
+}
+
+export! {
+    /// `fmi3GetNumberOfContinuousStates`.
+    ///
+    /// # Safety
+    /// `nContinuousStates` is NULL or valid for a write.
+    fn fmi3GetNumberOfContinuousStates(c, nContinuousStates: *mut usize) |c, f| {
+        let n = c.instance.state_count();
+        // SAFETY: per this function's contract; NULL checked by the helper.
+        unsafe { write_out(nContinuousStates, n, f.name(), "nContinuousStates") }.map(ok)
+    }
+}
