@@ -21,6 +21,8 @@ use quick_xml::se::{QuoteLevel, Serializer};
 use serde::Serialize;
 use std::collections::HashSet;
 
+pub mod fmi3;
+
 /// The `generationTool` attribute.
 pub const GENERATION_TOOL: &str = "CombiningGear packager";
 
@@ -498,24 +500,38 @@ impl<'a> Document<'a> {
                 provides_directional_derivative: false,
             },
             unit_definitions: unit_definitions(info.variables)?,
-            log_categories: LogCategories {
-                categories: crate::fmi2::boundary::Category::ALL
-                    .iter()
-                    .map(|c| Category {
-                        name: c.name(),
-                        description: c.description(),
-                    })
-                    .collect(),
-            },
-            default_experiment: DefaultExperiment {
-                start_time: real(start, || "DefaultExperiment startTime".into())?,
-                stop_time: real(stop, || "DefaultExperiment stopTime".into())?,
-                step_size: real(step, || "DefaultExperiment stepSize".into())?,
-            },
+            log_categories: log_categories(),
+            default_experiment: default_experiment(start, stop, step)?,
             model_variables: ModelVariables { variables },
             model_structure: model_structure(info.variables),
         })
     }
+}
+
+/// The log categories of the boundary, for `LogCategories`.
+fn log_categories() -> LogCategories {
+    LogCategories {
+        categories: crate::fmi2::boundary::Category::ALL
+            .iter()
+            .map(|c| Category {
+                name: c.name(),
+                description: c.description(),
+            })
+            .collect(),
+    }
+}
+
+/// `DefaultExperiment` with start, stop and step `[s]`.
+fn default_experiment(
+    start: f64,
+    stop: f64,
+    step: f64,
+) -> Result<DefaultExperiment, DescriptionError> {
+    Ok(DefaultExperiment {
+        start_time: real(start, || "DefaultExperiment startTime".into())?,
+        stop_time: real(stop, || "DefaultExperiment stopTime".into())?,
+        step_size: real(step, || "DefaultExperiment stepSize".into())?,
+    })
 }
 
 fn check_unique(variables: &[Variable]) -> Result<(), DescriptionError> {

@@ -34,6 +34,9 @@ use std::process::ExitCode;
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
+#[path = "package/fmi3.rs"]
+mod fmi3;
+
 type Failure = Box<dyn Error>;
 
 /// The repository's account of the model (equations, parameters, conventions, numerics,
@@ -110,7 +113,7 @@ fn parse_args() -> Result<Option<Options>, Failure> {
 fn main() -> ExitCode {
     let result = parse_args().and_then(|options| match options {
         None => Ok(true),
-        Some(options) if options.check => check(),
+        Some(options) if options.check => Ok(check()? & fmi3::check()?),
         Some(options) => package(&options).map(|()| true),
     });
     match result {
@@ -222,7 +225,7 @@ fn package(options: &Options) -> Result<(), Failure> {
         write_if_changed(&fmu_path, &fmu)?;
         println!("{}", fmu_path.display());
     }
-    Ok(())
+    fmi3::package(options, &binaries)
 }
 
 /// Writes `bytes` to `path` unless it already holds exactly them (so file times stay put).

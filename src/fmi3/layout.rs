@@ -10,7 +10,10 @@
 //! reference `vr + k`, and the array's value reference is that of its first element, so
 //! an FMI 3.0 get or set of an array is the FMI 2.0 get or set of its elements. Families
 //! whose rows differ (the `state[k]`, each with its own description, and the Model Exchange
-//! states among them) stay scalars under their FMI 2.0 names. The view is computed from the
+//! states among them) stay scalars under their FMI 2.0 names. An array takes the family's
+//! base name, or, where a scalar of the table already has that name (the Boolean parameter
+//! `monodromy` beside the matrix `monodromy[i,j]`), the base name with `_matrix` (two
+//! indices) or `_array` appended: `monodromy_matrix`. The view is computed from the
 //! table alone: the rendered `modelDescription.xml` and the C boundary use the same one.
 #![forbid(unsafe_code)]
 
@@ -198,9 +201,17 @@ impl Layout {
             });
             match (family, dims) {
                 (Some((base, _)), Some(dims)) if grid => {
+                    let name = if info.by_name(base).is_some() {
+                        format!(
+                            "{base}_{}",
+                            if dims.len() == 2 { "matrix" } else { "array" }
+                        )
+                    } else {
+                        base.to_owned()
+                    };
                     variables.push(Fmi3Variable {
                         vr: first.vr,
-                        name: base.to_owned(),
+                        name,
                         row: *first,
                         dims,
                         role: Role::Table {
@@ -296,7 +307,8 @@ mod tests {
         let by = |n: &str| layout.variables.iter().find(|v| v.name == n).cloned();
         let rec = by("poincare_delta13").expect("recorder array");
         assert_eq!(rec.dims, vec![128]);
-        let mono = by("monodromy").expect("monodromy array");
+        let mono = by("monodromy_matrix").expect("monodromy array");
+        assert_eq!(by("monodromy").map(|v| v.dims.len()), Some(0));
         assert_eq!(mono.dims, vec![22, 22]);
         assert_eq!(mono.vr, 10101);
         assert_eq!(by("member_value").expect("member values").dims, vec![64, 4]);
