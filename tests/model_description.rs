@@ -525,3 +525,89 @@ fn readme_partner_variable_lists_are_their_tables() {
         );
     }
 }
+
+#[test]
+fn committed_fmi3_file_equals_the_rendering_and_reads_back_as_the_table() {
+    use combining_gear::description::fmi3;
+    for info in models() {
+        let relative = fmi3::committed_path(info);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(&relative);
+        let committed = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+            panic!("{relative} cannot be read ({e}); run ./scripts/package to generate it")
+        });
+        let rendered = fmi3::render(info).expect("the table renders for FMI 3.0");
+        assert!(
+            committed == rendered,
+            "{relative} differs from the FMI 3.0 rendering of the {} variable table; \
+             run ./scripts/package to regenerate it and commit the result",
+            info.identifier
+        );
+
+        // Read back with the event reader: every row of the table is exactly one scalar of
+        // the same name or one element of an array whose dimensions multiply to its rows.
+        let mut reader = Reader::from_str(&committed);
+        let mut variables: Vec<(String, HashMap<String, String>, Vec<usize>)> = Vec::new();
+        let mut in_variables = false;
+        let mut root = HashMap::new();
+        let mut event_indicators = 0;
+        loop {
+            match reader.read_event().expect("well-formed XML") {
+                Event::Eof => break,
+                Event::Start(e) | Event::Empty(e) => {
+                    let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                    match name.as_str() {
+                        "fmiModelDescription" => root = attributes(&e),
+                        "ModelVariables" => in_variables = true,
+                        "Dimension" => {
+                            let start = attributes(&e)["start"].parse().expect("a size");
+                            variables.last_mut().expect("a variable").2.push(start);
+                        }
+                        "EventIndicator" => event_indicators += 1,
+                        _ if in_variables => variables.push((name, attributes(&e), Vec::new())),
+                        _ => {}
+                    }
+                }
+                Event::End(e) if e.name().as_ref() == b"ModelVariables" => in_variables = false,
+                _ => {}
+            }
+        }
+        assert_eq!(root["fmiVersion"], "3.0");
+        assert_eq!(root["instantiationToken"], info.guid());
+        assert_eq!(event_indicators, info.event_indicators.len());
+        let mut covered = BTreeSet::new();
+        for (ty, attrs, dims) in &variables {
+            let vr: u32 = attrs["valueReference"].parse().expect("a value reference");
+            let n: usize = dims.iter().product();
+            match info.variable(vr) {
+                Some(first) if dims.is_empty() => {
+                    assert_eq!(attrs["name"], first.name);
+                    covered.insert(vr);
+                }
+                Some(first) => {
+                    let base = first.name.split('[').next().expect("a family name");
+                    assert!(
+                        attrs["name"].starts_with(base),
+                        "{} of {base}",
+                        attrs["name"]
+                    );
+                    for k in 0..n as u32 {
+                        let row = info.variable(vr + k).expect("an element row");
+                        assert!(row.name.starts_with(&format!("{base}[")), "{}", row.name);
+                        assert_eq!(
+                            attrs["causality"],
+                            causality_name(row.causality),
+                            "{}",
+                            row.name
+                        );
+                        assert!(covered.insert(vr + k), "{} twice", row.name);
+                    }
+                }
+                None => assert!(
+                    matches!(attrs["causality"].as_str(), "independent" | "local"),
+                    "{ty} {attrs:?} is not a row of the table"
+                ),
+            }
+        }
+        assert_eq!(covered.len(), info.variables.len(), "{}", info.identifier);
+    }
+}
