@@ -482,7 +482,8 @@ impl<'a> Document<'a> {
                 can_not_use_memory_management_functions: true,
                 can_get_and_set_fmu_state: true,
                 can_serialize_fmu_state: true,
-                provides_directional_derivative: false,
+                // The Jacobian of the derivatives (`ModelExchange::directional_derivative`).
+                provides_directional_derivative: true,
             }),
             co_simulation: CoSimulation {
                 model_identifier: info.identifier,

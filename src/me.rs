@@ -34,6 +34,18 @@ pub trait ModelExchange {
     fn event_indicators(&self, z: &mut [f64]);
     /// The nominal magnitude of each state (for the importer's error control).
     fn nominals(&self, x: &mut [f64]);
+    /// The directional derivative of the state derivatives (the Jacobian times a
+    /// direction, as `fmi2GetDirectionalDerivative` with the `der(...)` rows as unknowns):
+    /// `out = (∂ẋ/∂x) dx + Σⱼ (∂ẋ/∂uⱼ) duⱼ` at the current state and inputs, one entry per
+    /// state in the order of the state vector `[1/s per unit of the known]`. `dx` is a
+    /// direction in the state vector; `du` pairs the value reference of a Real input (one
+    /// of [`ModelExchange::jacobian_inputs`], checked by the caller) with its direction.
+    /// Where the field is not differentiable (a backlash boundary) the model returns a
+    /// documented one-sided value.
+    fn directional_derivative(&self, dx: &[f64], du: &[(u32, f64)], out: &mut [f64]);
+    /// The value references of the Real inputs that are knowns of
+    /// [`ModelExchange::directional_derivative`] besides the states (empty when none).
+    fn jacobian_inputs(&self) -> &'static [u32];
     /// Fails, naming the setting, when the current settings need the FMU's own integrator
     /// (companions integrated with the state, the Poincaré recorder, ensembles).
     fn check_model_exchange(&self) -> Result<(), String>;

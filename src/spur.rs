@@ -479,6 +479,20 @@ impl crate::me::ModelExchange for SpurSlave {
         x.fill(1.0);
     }
 
+    /// The Jacobian of (x′, x″, φ′) ([`SpurGearPair::jacobian_times`]); at x = ±1 the
+    /// gap's slope. The model has no inputs.
+    fn directional_derivative(&self, dx: &[f64], _du: &[(u32, f64)], out: &mut [f64]) {
+        let mut v = [0.0; SPUR_N];
+        v.copy_from_slice(dx);
+        let mut jv = [0.0; SPUR_N];
+        self.model.jacobian_times(&self.engine.state(), &v, &mut jv);
+        out.copy_from_slice(&jv);
+    }
+
+    fn jacobian_inputs(&self) -> &'static [u32] {
+        &[]
+    }
+
     fn check_model_exchange(&self) -> Result<(), String> {
         crate::me::check_numerics(&self.numerics, None)
     }

@@ -269,7 +269,7 @@ fn calls() -> Vec<Call> {
                     fmi2GetDirectionalDerivative(f.c(), null(), 0, null(), 0, null(), null_mut())
                 }
             },
-            ERROR,
+            OK,
         ),
         c(DoStep, |f| f.do_step(0.0, 1e-5), OK),
         c(
@@ -694,4 +694,358 @@ fn spur_gear_pair_in_model_exchange() {
     );
     let names: Vec<&str> = SPUR_INFO.states().map(|(s, _)| s.name).collect();
     assert_eq!(names, ["x", "x_rate", "phi"]);
+}
+
+// ---------------------------------------------------------------------------------------
+// Directional derivatives (the Jacobian of the derivatives)
+// ---------------------------------------------------------------------------------------
+
+/// `fmi2GetDirectionalDerivative` with the given unknowns, knowns and seed.
+fn directional(
+    f: &Fmu,
+    unknowns: &[u32],
+    knowns: &[u32],
+    dv: &[f64],
+) -> Result<Vec<f64>, fmi2Status> {
+    let mut out = vec![f64::NAN; unknowns.len()];
+    // SAFETY: the arrays have the counts given.
+    let s = unsafe {
+        fmi2GetDirectionalDerivative(
+            f.c(),
+            unknowns.as_ptr(),
+            unknowns.len(),
+            knowns.as_ptr(),
+            knowns.len(),
+            dv.as_ptr(),
+            out.as_mut_ptr(),
+        )
+    };
+    if s == OK {
+        Ok(out)
+    } else {
+        Err(s)
+    }
+}
+
+/// The Jacobian through `fmi2GetDirectionalDerivative`, one column per state, and the
+/// central difference quotients of `fmi2GetDerivatives` through
+/// `fmi2SetContinuousStates` at the instance's state (left unchanged). Rows are the
+/// derivatives, in state order.
+fn jacobians(
+    f: &Fmu,
+    info: &combining_gear::variables::ModelInfo,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let ders: Vec<u32> = info.states().map(|(_, d)| d.vr).collect();
+    let xs: Vec<u32> = info.states().map(|(s, _)| s.vr).collect();
+    let n = xs.len();
+    let x0 = vector(f, fmi2GetContinuousStates, n).expect("states");
+    let (mut analytic, mut difference) = (vec![], vec![]);
+    for j in 0..n {
+        analytic.push(directional(f, &ders, &xs[j..=j], &[1.0]).expect("column"));
+        let h = 1e-6;
+        let mut plus = x0.clone();
+        plus[j] += h;
+        let mut minus = x0.clone();
+        minus[j] -= h;
+        assert_eq!(set_states(f, &plus), OK);
+        let fp = vector(f, fmi2GetDerivatives, n).expect("derivatives");
+        assert_eq!(set_states(f, &minus), OK);
+        let fm = vector(f, fmi2GetDerivatives, n).expect("derivatives");
+        difference.push((0..n).map(|i| (fp[i] - fm[i]) / (2.0 * h)).collect());
+        assert_eq!(set_states(f, &x0), OK);
+    }
+    (analytic, difference)
+}
+
+/// A refusable `fmi2GetDirectionalDerivative` call, for [`assert_rejected`].
+fn dd_call<'a>(u: &'a [u32], k: &'a [u32], dv: &'a [f64]) -> impl FnOnce(&Fmu) -> fmi2Status + 'a {
+    move |f: &Fmu| directional(f, u, k, dv).err().unwrap_or(OK)
+}
+
+/// Largest difference between the analytic and difference Jacobians, relative to
+/// `scale` (the size of the entries, for the rounding of the quotients).
+fn largest_difference(analytic: &[Vec<f64>], difference: &[Vec<f64>], scale: f64) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (a, d) in analytic.iter().zip(difference) {
+        for (x, y) in a.iter().zip(d) {
+            assert!(x.is_finite(), "{a:?}");
+            worst = worst.max((x - y).abs() / scale);
+        }
+    }
+    worst
+}
+
+/// A CombiningGear state with deflections `delta` and mesh phase `phi`, the rest a fixed
+/// spread of small values (every column of the Jacobian matters).
+fn gear_point(x0: &[f64], delta: [f64; 2], phi: f64) -> Vec<f64> {
+    let mut x = x0.to_vec();
+    for (i, v) in x.iter_mut().enumerate().take(22) {
+        *v = 0.01 * ((i as f64) * 0.7).sin();
+    }
+    x[9] = delta[0];
+    x[10] = delta[1];
+    x[20] = 0.05;
+    x[21] = -0.03;
+    x[24] = phi;
+    x
+}
+
+#[test]
+fn gear_directional_derivatives_match_difference_quotients_in_every_contact_mode() {
+    // b = 0.093: both meshes in contact (drive and back side), one in the gap, both out.
+    let modes = [
+        ([0.25, 0.3], "both in contact"),
+        ([-0.2, 0.18], "back side and drive side"),
+        ([0.25, 0.01], "mesh 2-3 in the gap"),
+        ([0.05, -0.04], "both in the gap"),
+    ];
+    let mut worst: f64 = 0.0;
+    for excitation in [1, 2] {
+        let f = gear("jacobian");
+        f.to_init(None);
+        assert_eq!(f.set_integer(&[V::Excitation as u32], &[excitation]), OK);
+        assert_eq!(f.exit_init(), OK);
+        assert_eq!(new_discrete_states(&f).0, OK);
+        assert_eq!(enter_continuous(&f), OK);
+        let x0 = states(&f);
+        for (delta, what) in modes {
+            for phi in [0.3, 2.0, 4.5, 13.0] {
+                assert_eq!(set_states(&f, &gear_point(&x0, delta, phi)), OK);
+                let (a, d) = jacobians(&f, &GEAR_INFO);
+                // Entries are up to ~1e9 1/s (ωₙ² times the mesh stiffness terms).
+                let scale = a.iter().flatten().fold(1.0f64, |m, v| m.max(v.abs()));
+                let e = largest_difference(&a, &d, scale);
+                assert!(
+                    e < 1e-8,
+                    "excitation {excitation}, {what}, phi = {phi}: relative difference {e:e}"
+                );
+                worst = worst.max(e);
+                // The mesh phase column is not zero: the stiffness and error terms.
+                assert!(
+                    a[24][20].abs() > 1e-6 * scale,
+                    "{what}: d der(delta13_rate)/d phi"
+                );
+            }
+        }
+    }
+    println!("CombiningGear: largest |J - central difference| / max|J| = {worst:.1e}");
+}
+
+#[test]
+fn gear_directional_derivatives_by_the_torques_are_exact_and_combine_linearly() {
+    let f = in_state("torques", State::ContinuousTimeMode);
+    let x0 = states(&f);
+    assert_eq!(set_states(&f, &gear_point(&x0, [0.25, 0.01], 1.0)), OK);
+    let ders: Vec<u32> = GEAR_INFO.states().map(|(_, d)| d.vr).collect();
+    for (input, t0) in [(V::T1, 400.0), (V::T2, 400.0), (V::TL, 2330.4348)] {
+        let a = directional(&f, &ders, &[input as u32], &[1.0]).expect("input column");
+        let h = 1.0;
+        assert_eq!(f.set_real(&[input as u32], &[t0 + h]), OK);
+        let fp = derivatives(&f);
+        assert_eq!(f.set_real(&[input as u32], &[t0 - h]), OK);
+        let fm = derivatives(&f);
+        assert_eq!(f.set_real(&[input as u32], &[t0]), OK);
+        let scale = a.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+        for i in 0..NX {
+            let d = (fp[i] - fm[i]) / (2.0 * h);
+            assert!(
+                (a[i] - d).abs() <= 1e-7 * scale,
+                "{input:?}: row {i}: {} vs {d}",
+                a[i]
+            );
+        }
+        assert!(scale > 1e-3, "{input:?} moves the derivatives");
+    }
+    // One call with several knowns is the sum of the columns.
+    let xs: Vec<u32> = GEAR_INFO.states().map(|(s, _)| s.vr).collect();
+    let knowns = [xs[9], xs[24], V::T1 as u32, xs[20]];
+    let seed = [0.5, -2.0, 3.0, 0.25];
+    let combined = directional(&f, &ders, &knowns, &seed).expect("combined");
+    let mut sum = vec![0.0; NX];
+    for (k, s) in knowns.iter().zip(seed) {
+        let col = directional(&f, &ders, &[*k], &[1.0]).expect("column");
+        for i in 0..NX {
+            sum[i] += s * col[i];
+        }
+    }
+    for i in 0..NX {
+        assert!(
+            (combined[i] - sum[i]).abs() <= 1e-12 * sum[i].abs().max(1.0),
+            "row {i}"
+        );
+    }
+    // A subset of unknowns, in any order, is those rows.
+    let rows = [ders[20], ders[0], ders[24]];
+    let some = directional(&f, &rows, &knowns, &seed).expect("rows");
+    assert_eq!(some, vec![combined[20], combined[0], combined[24]]);
+}
+
+#[test]
+fn gear_directional_derivative_on_a_boundary_is_the_gaps_one_sided_value() {
+    let f = in_state("boundary", State::ContinuousTimeMode);
+    let x0 = states(&f);
+    let b = 0.093;
+    let ders: Vec<u32> = GEAR_INFO.states().map(|(_, d)| d.vr).collect();
+    let d13 = GEAR_INFO
+        .states()
+        .nth(9)
+        .map(|(s, _)| s.vr)
+        .expect("delta13");
+    let column = |f: &Fmu, delta: f64| {
+        assert_eq!(set_states(f, &gear_point(&x0, [delta, 0.25], 0.7)), OK);
+        directional(f, &ders, &[d13], &[1.0]).expect("column")
+    };
+    let on = column(&f, b);
+    let gap = column(&f, b - 1e-3);
+    let contact = column(&f, b + 1e-3);
+    assert_eq!(on, gap, "on Δ13 = b: the slope of the gap");
+    assert_ne!(on, contact);
+    let on = column(&f, -b);
+    assert_eq!(
+        on,
+        column(&f, -b + 1e-3),
+        "on Δ13 = −b: the slope of the gap"
+    );
+}
+
+#[test]
+fn spur_directional_derivatives_match_difference_quotients() {
+    let f = Fmu::with_args(&me_args("spur-jacobian", &SPUR_INFO.guid()));
+    f.to_init(None);
+    assert_eq!(f.exit_init(), OK);
+    assert_eq!(new_discrete_states(&f).0, OK);
+    assert_eq!(enter_continuous(&f), OK);
+    let mut worst: f64 = 0.0;
+    for x in [1.6, -1.4, 0.3] {
+        for phi in [0.2, 1.9, 5.0, 20.0] {
+            assert_eq!(set_states(&f, &[x, 0.4, phi]), OK);
+            let (a, d) = jacobians(&f, &SPUR_INFO);
+            let e = largest_difference(&a, &d, 1.0);
+            assert!(e < 1e-8, "x = {x}, phi = {phi}: {e:e}");
+            worst = worst.max(e);
+            // d x'' / d x: −(1 + α cos φ) in contact, 0 in the gap.
+            assert_eq!(a[0][1] == 0.0, x.abs() < 1.0, "x = {x}");
+        }
+    }
+    println!("SpurGearPair: largest |J - central difference| = {worst:.1e}");
+}
+
+#[test]
+fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
+    let f = in_state("dd-refusals", State::ContinuousTimeMode);
+    let ders: Vec<u32> = GEAR_INFO.states().map(|(_, d)| d.vr).collect();
+    let xs: Vec<u32> = GEAR_INFO.states().map(|(s, _)| s.vr).collect();
+    let mut out = [0.0; 2];
+
+    assert_rejected(
+        &f,
+        ERROR,
+        &[
+            "vUnknown_ref[1]",
+            "(omega)",
+            "not the derivative of a continuous state",
+        ],
+        dd_call(&[ders[0], V::Omega as u32], &[xs[0]], &[1.0]),
+    );
+    assert_rejected(
+        &f,
+        ERROR,
+        &["vUnknown_ref[0]", "4294967", "no variable"],
+        dd_call(&[u32::MAX - 1], &[xs[0]], &[1.0]),
+    );
+    assert_rejected(
+        &f,
+        ERROR,
+        &[
+            "vKnown_ref[0]",
+            "(omega)",
+            "neither a continuous state nor a Real input",
+            "TL",
+        ],
+        dd_call(&[ders[0]], &[V::Omega as u32], &[1.0]),
+    );
+    assert_rejected(
+        &f,
+        ERROR,
+        &["vKnown_ref[0]", "(der(delta13))"],
+        dd_call(&[ders[0]], &[ders[9]], &[1.0]),
+    );
+    assert_rejected(
+        &f,
+        ERROR,
+        &["dvKnown[1] = NaN", "(for phi)", "not finite"],
+        dd_call(&[ders[0]], &[xs[0], xs[24]], &[1.0, f64::NAN]),
+    );
+    // SAFETY: NULL with a count: refused before any read.
+    assert_rejected(
+        &f,
+        ERROR,
+        &["fmi2GetDirectionalDerivative", "vUnknown_ref"],
+        |f| unsafe {
+            fmi2GetDirectionalDerivative(
+                f.c(),
+                null(),
+                1,
+                xs.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                out.as_mut_ptr(),
+            )
+        },
+    );
+    // SAFETY: as above.
+    assert_rejected(
+        &f,
+        ERROR,
+        &["fmi2GetDirectionalDerivative", "dvUnknown"],
+        |f| unsafe {
+            fmi2GetDirectionalDerivative(
+                f.c(),
+                ders.as_ptr(),
+                1,
+                xs.as_ptr(),
+                1,
+                [1.0].as_ptr(),
+                null_mut(),
+            )
+        },
+    );
+    // A refused call writes nothing.
+    let mut written = [7.0; 2];
+    // SAFETY: valid arrays of the counts given.
+    let s = unsafe {
+        fmi2GetDirectionalDerivative(
+            f.c(),
+            [ders[0], 0].as_ptr(),
+            2,
+            xs.as_ptr(),
+            1,
+            [1.0].as_ptr(),
+            written.as_mut_ptr(),
+        )
+    };
+    assert_eq!((s, written), (ERROR, [7.0; 2]));
+    // Empty lists are a legal call that computes nothing.
+    assert_eq!(directional(&f, &[], &[], &[]), Ok(vec![]));
+    // Before initialization: an illegal call, named as such.
+    let g = gear("dd-instantiated");
+    assert_rejected(
+        &g,
+        ERROR,
+        &["fmi2GetDirectionalDerivative", "Illegal call sequence"],
+        dd_call(&[ders[0]], &[xs[0]], &[1.0]),
+    );
+    // Co-Simulation does not provide it.
+    let cs = Fmu::new("dd-cs");
+    cs.to_init(None);
+    assert_eq!(cs.exit_init(), OK);
+    assert_rejected(
+        &cs,
+        ERROR,
+        &[
+            "fmi2GetDirectionalDerivative",
+            "providesDirectionalDerivative is false in Co-Simulation",
+        ],
+        dd_call(&[ders[0]], &[xs[0]], &[1.0]),
+    );
 }

@@ -686,25 +686,39 @@ export! {
 // ---------------------------------------------------------------------------------------
 
 export! {
-    /// `fmi2GetDirectionalDerivative`: not provided (providesDirectionalDerivative = false).
+    /// `fmi2GetDirectionalDerivative`: in Model Exchange the Jacobian of the state
+    /// derivatives times `dvKnown` (knowns: states and Real inputs; unknowns: `der(...)`);
+    /// writes `dvUnknown` on success only. Not provided in Co-Simulation.
     ///
     /// # Safety
-    /// `c` as for every function; the arrays are not read.
+    /// `vUnknown_ref` and `dvUnknown` point to `nUnknown` elements, `vKnown_ref` and
+    /// `dvKnown` to `nKnown` (or the counts are 0).
     fn fmi2GetDirectionalDerivative(
         c,
-        _vUnknown_ref: *const fmi2ValueReference,
-        _nUnknown: usize,
-        _vKnown_ref: *const fmi2ValueReference,
-        _nKnown: usize,
-        _dvKnown: *const fmi2Real,
-        _dvUnknown: *mut fmi2Real,
+        vUnknown_ref: *const fmi2ValueReference,
+        nUnknown: usize,
+        vKnown_ref: *const fmi2ValueReference,
+        nKnown: usize,
+        dvKnown: *const fmi2Real,
+        dvUnknown: *mut fmi2Real,
     ) |c, f| {
-        c.instance
-            .unsupported(
-                f,
-                "providesDirectionalDerivative is false",
+        // SAFETY: the counts of elements per the standard; NULL handled by the helpers.
+        let (unknowns, knowns, dv_known, out) = unsafe {
+            (
+                slice(vUnknown_ref, nUnknown, f.name(), "vUnknown_ref")?,
+                slice(vKnown_ref, nKnown, f.name(), "vKnown_ref")?,
+                slice(dvKnown, nKnown, f.name(), "dvKnown")?,
+                slice_mut(dvUnknown, nUnknown, f.name(), "dvUnknown")?,
             )
-            .map(ok)
+        };
+        trace(c, || {
+            format!("{}(vUnknown_ref={unknowns:?}, vKnown_ref={knowns:?}, dvKnown={dv_known:?})", f.name())
+        });
+        let mut values = vec![0.0; out.len()];
+        c.instance
+            .directional_derivative(unknowns, knowns, dv_known, &mut values)?;
+        out.copy_from_slice(&values);
+        Ok(fmi2OK)
     }
 }
 

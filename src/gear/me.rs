@@ -5,7 +5,7 @@
 
 use super::{GearSlave, GearVar, GEAR_INFO};
 use crate::me::ModelExchange;
-use crate::model::{state, NY};
+use crate::model::{state, LoadDirection, NY};
 use crate::solver::OdeSystem;
 
 /// The event indicators, in the order of `fmi2GetEventIndicators`.
@@ -111,6 +111,33 @@ impl ModelExchange for GearSlave {
     fn nominals(&self, x: &mut [f64]) {
         // Dimensionless states of order 1 (deflections in units of bc, angles in rad).
         x.fill(1.0);
+    }
+
+    /// ωₙ times the Jacobian of the reduced field ([`crate::model::ReducedGear::jacobian_times`]):
+    /// constant in the oscillatory columns within a contact mode, the φ and θ₃′ columns
+    /// analytic; at Δₖ = ±b the gap's slope (the derivative from inside the backlash).
+    fn directional_derivative(&self, dx: &[f64], du: &[(u32, f64)], out: &mut [f64]) {
+        let mut v = [0.0; NY];
+        v.copy_from_slice(dx);
+        let mut dt = LoadDirection::default();
+        for &(vr, d) in du {
+            match vr {
+                x if x == GearVar::T1 as u32 => dt.t1 += d,
+                x if x == GearVar::T2 as u32 => dt.t2 += d,
+                x if x == GearVar::TL as u32 => dt.tl += d,
+                _ => {}
+            }
+        }
+        let mut jv = [0.0; NY];
+        self.model.jacobian_times(&self.state(), &v, dt, &mut jv);
+        let wn = self.model.derived.omega_n;
+        for (o, j) in out.iter_mut().zip(jv) {
+            *o = wn * j;
+        }
+    }
+
+    fn jacobian_inputs(&self) -> &'static [u32] {
+        &[GearVar::T1 as u32, GearVar::T2 as u32, GearVar::TL as u32]
     }
 
     fn check_model_exchange(&self) -> Result<(), String> {

@@ -154,4 +154,83 @@ impl Instance {
         self.me_model()?.nominals(x);
         Ok(())
     }
+
+    /// `fmi2GetDirectionalDerivative` in Model Exchange: `dv_unknown[i] = Σⱼ ∂uᵢ/∂kⱼ ·
+    /// dv_known[j]` with the unknowns `unknowns` derivatives `der(...)` and the knowns
+    /// `knowns` states or Real inputs of [`ModelExchange::jacobian_inputs`], at the current
+    /// state and inputs. All arguments are checked before anything is computed; a
+    /// Co-Simulation instance refuses (`providesDirectionalDerivative` is false there).
+    pub fn directional_derivative(
+        &self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> FmuResult<()> {
+        let f = Function::GetDirectionalDerivative;
+        if !self.model_exchange {
+            return self.unsupported(
+                f,
+                "providesDirectionalDerivative is false in Co-Simulation (the Jacobian of the state derivatives is provided in Model Exchange)",
+            );
+        }
+        let model = self.me_model()?;
+        let info = self.info();
+        let inputs = model.jacobian_inputs();
+        let name = |vr: u32| info.variable(vr).map_or("no variable", |v| v.name);
+        let allowed_knowns = {
+            let mut names: Vec<&str> = info.states().map(|(s, _)| s.name).collect();
+            names.extend(inputs.iter().map(|&vr| name(vr)));
+            names.join(", ")
+        };
+        let mut rows = Vec::with_capacity(unknowns.len());
+        for (j, &vr) in unknowns.iter().enumerate() {
+            match info.states().position(|(_, d)| d.vr == vr) {
+                Some(i) => rows.push(i),
+                None => {
+                    return Err(FmuError::Argument(format!(
+                        "{}: vUnknown_ref[{j}] = {vr} ({}) is not the derivative of a continuous state; allowed: the value references of der(...) in <ModelStructure><Derivatives>",
+                        f.name(),
+                        name(vr)
+                    )))
+                }
+            }
+        }
+        let n = self.state_count();
+        let mut dx = vec![0.0; n];
+        let mut du = Vec::new();
+        for (j, (&vr, &d)) in knowns.iter().zip(dv_known).enumerate() {
+            if !d.is_finite() {
+                return Err(FmuError::Argument(format!(
+                    "{}: dvKnown[{j}] = {d} (for {}) is not finite",
+                    f.name(),
+                    name(vr)
+                )));
+            }
+            if let Some(i) = info.states().position(|(s, _)| s.vr == vr) {
+                dx[i] += d;
+            } else if inputs.contains(&vr) {
+                du.push((vr, d));
+            } else {
+                return Err(FmuError::Argument(format!(
+                    "{}: vKnown_ref[{j}] = {vr} ({}) is neither a continuous state nor a Real input; allowed: {allowed_knowns}",
+                    f.name(),
+                    name(vr)
+                )));
+            }
+        }
+        let mut all = vec![0.0; n];
+        model.directional_derivative(&dx, &du, &mut all);
+        if let Some(i) = all.iter().position(|v| !v.is_finite()) {
+            return Err(FmuError::Argument(format!(
+                "{}: refused: the derivative of der({}) in this direction would not be finite",
+                f.name(),
+                info.states().nth(i).map_or("?", |(s, _)| s.name)
+            )));
+        }
+        for (out, &i) in dv_unknown.iter_mut().zip(&rows) {
+            *out = all[i];
+        }
+        Ok(())
+    }
 }

@@ -246,7 +246,7 @@ impl ReducedGear {
     /// Accelerations of the 11 coordinates for mesh forces `p`, with `forcing[k]` the
     /// force-independent part of Δₖ″ (ŝₖ and the transmission-error term).
     #[inline(always)]
-    fn accelerations(&self, y: &[f64; NX], p: [f64; 2], forcing: [f64; 2]) -> [f64; NQ] {
+    pub(super) fn accelerations(&self, y: &[f64; NX], p: [f64; 2], forcing: [f64; 2]) -> [f64; NQ] {
         let mut acc = [0.0; NQ];
         // Pinion 1 carries only mesh 1-3, pinion 2 only mesh 2-3, the gear both.
         let load = |k: usize| match k {
@@ -271,7 +271,7 @@ impl ReducedGear {
 
     /// θ₃″ for mesh forces `p`.
     #[inline(always)]
-    fn gear_acceleration(&self, p: [f64; 2]) -> f64 {
+    pub(super) fn gear_acceleration(&self, p: [f64; 2]) -> f64 {
         -self.load_hat + self.torque_gain * (p[0] + p[1])
     }
 

@@ -9,6 +9,7 @@
 
 mod dynamics;
 mod energy;
+mod jacobian;
 pub mod kernel;
 mod parameters;
 mod spur;
@@ -18,6 +19,7 @@ mod variational;
 
 pub use dynamics::{dead_zone, dead_zone_slope, state, ReducedGear, Snapshot, NX, NY};
 pub use energy::{integral, IntegralSystem};
+pub use jacobian::LoadDirection;
 pub use parameters::{Derived, Excitation, GearParameters, Loads};
 pub use spur::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 pub use tangent::{PairSystem, TangentSystem, NA, NQ};
