@@ -861,7 +861,7 @@ fn gear_directional_derivatives_by_the_torques_are_exact_and_combine_linearly() 
     let knowns = [xs[9], xs[24], V::T1 as u32, xs[20]];
     let seed = [0.5, -2.0, 3.0, 0.25];
     let combined = directional(&f, &ders, &knowns, &seed).expect("combined");
-    let mut sum = vec![0.0; NX];
+    let mut sum = [0.0; NX];
     for (k, s) in knowns.iter().zip(seed) {
         let col = directional(&f, &ders, &[*k], &[1.0]).expect("column");
         for i in 0..NX {

@@ -13,7 +13,11 @@ identifier, binary and variable table. Checks:
   better than 1e-6 (about 2e-7 measured), and both see the same number of contact changes
   per mesh;
 - bad inputs are refused with the same messages as in Co-Simulation; the settings that need
-  the FMU's own stepper (the Lyapunov and energy companions) are refused in Model Exchange.
+  the FMU's own stepper (the Lyapunov and energy companions) are refused in Model Exchange;
+- ``fmi2GetDirectionalDerivative`` (fmpy's ``getDirectionalDerivative``): the Jacobian of the
+  derivatives with respect to the states equals central difference quotients of
+  ``fmi2GetDerivatives`` through ``fmi2SetContinuousStates`` in every contact mode and at
+  several phases; bad value references are refused with a message.
 """
 
 from __future__ import annotations
@@ -107,9 +111,9 @@ def test_both_interfaces_share_identifier_binary_and_table(fmu, spur, which, sta
     assert me.canGetAndSetFMUstate and me.canSerializeFMUstate
     assert not me.needsCompletedIntegratorStep
     assert not me.needsExecutionTool and not me.canBeInstantiatedOnlyOncePerProcess
-    # Honest: the directional derivatives are not provided (fmi2GetDirectionalDerivative
-    # returns fmi2Error), in either interface.
-    assert not me.providesDirectionalDerivative and not cs.providesDirectionalDerivative
+    # The Jacobian of the derivatives is provided in Model Exchange only (a Co-Simulation
+    # instance refuses fmi2GetDirectionalDerivative).
+    assert me.providesDirectionalDerivative and not cs.providesDirectionalDerivative
     assert md.numberOfEventIndicators == indicators
     assert md.numberOfContinuousStates == states
     derivatives = md.derivatives
@@ -234,3 +238,109 @@ def test_bad_inputs_are_refused_with_the_messages_of_co_simulation(fmu, make_gea
     finally:
         me.terminate()
         me.freeInstance()
+
+
+# --------------------------------------------------------------------------------------------
+# Directional derivatives
+# --------------------------------------------------------------------------------------------
+
+
+def jacobians(m, md):
+    """The Jacobian through getDirectionalDerivative (one column per state) and central
+    difference quotients of getDerivatives through setContinuousStates, at m's state."""
+    states = [d.variable.derivative.valueReference for d in md.derivatives]
+    ders = [d.variable.valueReference for d in md.derivatives]
+    n = len(states)
+    x0 = (ctypes.c_double * n)()
+    m.getContinuousStates(x0, n)
+    x0 = np.array(x0)
+    analytic = np.array([m.getDirectionalDerivative(ders, [states[j]], [1.0])
+                         for j in range(n)]).T
+    difference = np.empty((n, n))
+    h = 1e-6
+    for j in range(n):
+        rates = []
+        for sign in (1.0, -1.0):
+            x = x0.copy()
+            x[j] += sign * h
+            m.setContinuousStates((ctypes.c_double * n)(*x), n)
+            dx = (ctypes.c_double * n)()
+            m.getDerivatives(dx, n)
+            rates.append(np.array(dx))
+        difference[:, j] = (rates[0] - rates[1]) / (2 * h)
+    m.setContinuousStates((ctypes.c_double * n)(*x0), n)
+    return analytic, difference
+
+
+def continuous_time(m):
+    m.setupExperiment(startTime=0.0)
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.newDiscreteStates()
+    m.enterContinuousTimeMode()
+
+
+@pytest.mark.parametrize("delta", [(0.25, 0.3), (-0.2, 0.18), (0.25, 0.01), (0.05, -0.04)],
+                         ids=["both-in-contact", "back-and-drive", "one-in-gap", "both-in-gap"])
+def test_directional_derivatives_are_the_jacobian_of_the_derivatives(fmu, delta):
+    md = fmu.model_description
+    m = model(fmu, "me-jacobian")
+    try:
+        continuous_time(m)
+        x = (ctypes.c_double * 25)()
+        m.getContinuousStates(x, 25)
+        x = np.array(x)
+        x[:22] = 0.01 * np.sin(0.7 * np.arange(22))
+        x[9], x[10], x[20], x[21] = delta[0], delta[1], 0.05, -0.03
+        worst = 0.0
+        for phi in (0.3, 2.0, 4.5):
+            x[24] = phi
+            m.setContinuousStates((ctypes.c_double * 25)(*x), 25)
+            analytic, difference = jacobians(m, md)
+            scale = np.abs(analytic).max()
+            error = np.abs(analytic - difference).max() / scale
+            assert error < 1e-8, (delta, phi, error)
+            worst = max(worst, error)
+            # d der(delta13_rate) / d delta13 is the mesh stiffness in contact, 0 in the gap.
+            contact = abs(delta[0]) > 0.093
+            assert (analytic[20, 9] != 0.0) == contact
+        print(f"\nCombiningGear {delta}: largest |J - difference| / max|J| = {worst:.1e}")
+    finally:
+        m.terminate()
+        m.freeInstance()
+
+
+def test_spur_gear_pair_directional_derivatives(spur):
+    md = spur.model_description
+    m = model(spur, "spur-jacobian")
+    try:
+        continuous_time(m)
+        for x, phi in ((1.6, 0.2), (-1.4, 1.9), (0.3, 5.0)):
+            m.setContinuousStates((ctypes.c_double * 3)(x, 0.4, phi), 3)
+            analytic, difference = jacobians(m, md)
+            assert np.abs(analytic - difference).max() < 1e-8, (x, phi)
+    finally:
+        m.terminate()
+        m.freeInstance()
+
+
+def test_directional_derivative_refusals_name_the_argument(fmu, log):
+    vr = {n: v.valueReference for n, v in fmu.variables.items()}
+    m = model(fmu, "me-dd-bad")
+    try:
+        continuous_time(m)
+        der = vr["der(delta13_rate)"]
+        assert "vUnknown_ref[0] = {} (omega) is not the derivative".format(vr["omega"]) in refusal(
+            lambda: m.getDirectionalDerivative([vr["omega"]], [vr["delta13"]], [1.0]),
+            log, "me-dd-bad")
+        assert "(xi) is neither a continuous state nor a Real input" in refusal(
+            lambda: m.getDirectionalDerivative([der], [vr["xi"]], [1.0]), log, "me-dd-bad")
+        assert "dvKnown[0] = NaN" in refusal(
+            lambda: m.getDirectionalDerivative([der], [vr["phi"]], [float("nan")]),
+            log, "me-dd-bad")
+        # The torques are knowns too: T1 moves der(delta13_rate), not der(delta13).
+        d = m.getDirectionalDerivative([der, vr["der(delta13)"]], [vr["T1"]], [1.0])
+        assert d[0] > 0 and d[1] == 0.0
+    finally:
+        m.terminate()
+        m.freeInstance()
