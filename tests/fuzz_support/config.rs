@@ -61,7 +61,7 @@ impl Config {
             (F::SerializedFMUstateSize, 2),
             (F::SerializeFMUstate, 3),
             (F::DeSerializeFMUstate, 7),
-            (F::GetDirectionalDerivative, 1),
+            (F::GetDirectionalDerivative, 3),
             (F::SetRealInputDerivatives, 1),
             (F::GetRealOutputDerivatives, 1),
             (F::DoStep, 14),

@@ -255,6 +255,7 @@ impl<'a> Fuzzer<'a> {
             F::SerializedFMUstateSize => self.fuzz_state_size(i),
             F::SerializeFMUstate => self.fuzz_serialize(i),
             F::DeSerializeFMUstate => self.fuzz_deserialize(i),
+            F::GetDirectionalDerivative if self.insts[i].me => self.fuzz_directional(i),
             F::GetDirectionalDerivative
             | F::SetRealInputDerivatives
             | F::GetRealOutputDerivatives => self.fuzz_unsupported(f, i),

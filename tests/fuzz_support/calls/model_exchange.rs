@@ -172,6 +172,87 @@ impl Fuzzer<'_> {
         }
     }
 
+    /// `fmi2GetDirectionalDerivative` on a Model Exchange instance: unknowns the `der(...)`
+    /// rows, knowns the states and Real inputs, with now and then a value reference that is
+    /// neither, a seed that is not finite, or NULL with a count. Legal with good arguments:
+    /// fmi2OK with finite values (or the refusal of a result that would not be finite, at a
+    /// huge state); otherwise fmi2Error and nothing written.
+    pub(crate) fn fuzz_directional(&mut self, i: usize) {
+        let f = F::GetDirectionalDerivative;
+        let st = self.insts[i].f.st;
+        let allowed = legal(f, true, st);
+        let info = self.models[self.insts[i].model].info;
+        let ders: Vec<u32> = info.states().map(|(_, d)| d.vr).collect();
+        let mut knowns: Vec<u32> = info.states().map(|(s, _)| s.vr).collect();
+        knowns.extend(
+            info.variables
+                .iter()
+                .filter(|v| {
+                    v.causality == combining_gear::variables::Causality::Input
+                        && v.ty == combining_gear::variables::VarType::Real
+                })
+                .map(|v| v.vr),
+        );
+        let nu = self.pick(&[0, 1, 2, ders.len()]);
+        let nk = self.pick(&[0, 1, 2, 3]);
+        let mut unknown = Vec::with_capacity(nu.max(1));
+        for _ in 0..nu.max(1) {
+            if self.chance(5) {
+                unknown.push(self.pick(&[0, 1, u32::MAX, knowns[0]]));
+            } else {
+                unknown.push(self.pick(&ders));
+            }
+        }
+        let mut known = Vec::with_capacity(nk.max(1));
+        let mut seed = Vec::with_capacity(nk.max(1));
+        for _ in 0..nk.max(1) {
+            if self.chance(5) {
+                known.push(self.pick(&[0, 2, u32::MAX, ders[0]]));
+            } else {
+                known.push(self.pick(&knowns));
+            }
+            if self.chance(4) {
+                seed.push(self.pick(&[f64::NAN, f64::INFINITY]));
+            } else {
+                seed.push(self.unit() * 2.0 - 1.0);
+            }
+        }
+        // Only the first `nu`/`nk` entries are passed.
+        let good = unknown[..nu].iter().all(|v| ders.contains(v))
+            && known[..nk].iter().all(|v| knowns.contains(v))
+            && seed[..nk].iter().all(|v| v.is_finite());
+        let out = vec![SENTINEL; nu.max(1)];
+        let (up, un) = self.some_ptr(unknown.as_ptr(), nu);
+        let (kp, kn) = self.some_ptr(known.as_ptr(), nk);
+        let (sp, sn) = self.some_ptr(seed.as_ptr(), nk);
+        let (op, on) = self.some_ptr(out.as_ptr(), nu);
+        let null = un || kn || sn || on;
+        let want = if !allowed || !good || null {
+            Expect::Is(ERROR)
+        } else {
+            Expect::OkOrNotFinite
+        };
+        let desc = format!(
+            "(unknowns={:?}, knowns={:?}, dv={:?}{})",
+            &unknown[..nu],
+            &known[..nk],
+            &seed[..nk],
+            if null { ", NULL" } else { "" }
+        );
+        let (s, _, after) = self.on_instance(i, f, desc, want, |api, c| {
+            // SAFETY: NULL, dangling with a count of 0, or arrays of the counts given.
+            unsafe { (api.get_directional_derivative)(c, up, nu, kp, nk, sp, op.cast_mut()) }
+        });
+        if s == OK {
+            if let Some(x) = out[..nu].iter().find(|x| !x.is_finite()) {
+                self.fail(format!("{} gave {}", f.name(), show(*x)));
+            }
+        } else if out.iter().any(|&x| x != SENTINEL) {
+            self.fail(format!("the refused {} wrote values", f.name()));
+        }
+        self.finish(i, after);
+    }
+
     /// `fmi2SetContinuousStates` of the instance's own state, perturbed, or with a value
     /// huge, NaN or infinite, with right and wrong counts and NULL.
     fn fuzz_set_states(&mut self, i: usize, allowed: bool, nx: usize) {
