@@ -11,7 +11,7 @@
  * of the same model: instantiate (fmi2ModelExchange) -> initialize -> Event Mode ->
  * fmi2NewDiscreteStates -> Continuous-Time Mode -> 20 explicit Euler steps of
  * fmi2SetTime / fmi2SetContinuousStates / fmi2GetDerivatives / fmi2GetEventIndicators /
- * fmi2CompletedIntegratorStep, a refused non-finite state and a refused wrong count, an event
+ * fmi2CompletedIntegratorStep, fmi2GetDirectionalDerivative (and a refused one), a refused non-finite state and a refused wrong count, an event
  * (fmi2EnterEventMode) -> get/set FMU state -> fmi2DoStep refused -> terminate -> free.
  * Exit status: 0 when every call returned what it should, 1 otherwise.
  *
@@ -57,6 +57,8 @@ typedef fmi2Status (*completed_t)(fmi2Component, int, int *, int *);
 typedef fmi2Status (*set_time_t)(fmi2Component, double);
 typedef fmi2Status (*set_states_t)(fmi2Component, const double *, size_t);
 typedef fmi2Status (*vector_t)(fmi2Component, double *, size_t);
+typedef fmi2Status (*directional_t)(fmi2Component, const fmi2ValueReference *, size_t,
+                                    const fmi2ValueReference *, size_t, const double *, double *);
 
 static unsigned long messages = 0;
 
@@ -83,10 +85,11 @@ typedef struct {
     fmi2ValueReference overflow_vr;
     double overflow;
     size_t states, indicators; /* Model Exchange */
+    fmi2ValueReference phi, der0; /* the mesh phase state; the first derivative */
 } model_t;
 
-static const model_t GEAR = {81, 50, 6, 2.6, -1.0, 50, -1e300, 25, 4};   /* m1; delta13 start */
-static const model_t SPUR = {30, 20, 1, 0.05, -1.0, 5, 2.2e-308, 3, 2}; /* zeta; omega */
+static const model_t GEAR = {81, 50, 6, 2.6, -1.0, 50, -1e300, 25, 4, 301, 330};   /* m1; delta13 start */
+static const model_t SPUR = {30, 20, 1, 0.05, -1.0, 5, 2.2e-308, 3, 2, 40, 41}; /* zeta; omega */
 
 int main(int argc, char **argv) {
     if (argc < 4 || argc > 5) { fprintf(stderr, "usage: %s LIBRARY CYCLES GUID [GUID2]\n", argv[0]); return 2; }
@@ -119,6 +122,7 @@ int main(int argc, char **argv) {
     LOAD(vector_t, fmi2GetDerivatives)
     LOAD(vector_t, fmi2GetEventIndicators)
     LOAD(vector_t, fmi2GetNominalsOfContinuousStates)
+    LOAD(directional_t, fmi2GetDirectionalDerivative)
 
     fmi2CallbackFunctions cb = {logger, NULL, NULL, NULL, NULL};
     int models = argc - 3;
@@ -185,6 +189,14 @@ int main(int argc, char **argv) {
             EXPECT(fmi2SetContinuousStates(fmu, x, md->states), 0);
             EXPECT(fmi2GetEventIndicators(fmu, z, md->indicators), 0);
             EXPECT(fmi2CompletedIntegratorStep(fmu, 1, &enter, &stop), 0);
+        }
+        /* The Jacobian: every derivative by the phase, and a refused unknown. */
+        {
+            fmi2ValueReference unknowns[25], bad = md->param;
+            double seed = 1.0, column[25];
+            for (size_t i = 0; i < md->states; i++) unknowns[i] = md->der0 + (fmi2ValueReference)i;
+            EXPECT(fmi2GetDirectionalDerivative(fmu, unknowns, md->states, &md->phi, 1, &seed, column), 0);
+            EXPECT(fmi2GetDirectionalDerivative(fmu, &bad, 1, &md->phi, 1, &seed, column), 3);
         }
         double keep = x[0];
         x[0] = 0.0 / 0.0; /* NaN: refused, nothing changes */
