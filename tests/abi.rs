@@ -443,23 +443,11 @@ fn fmu_state_rolls_back_the_same_instance() {
 // The state machine: every state-dependent function in every reachable state
 // ---------------------------------------------------------------------------------------
 
-/// One state-dependent export called with valid arguments, and the status it returns
-/// when the call is allowed.
-struct Call {
-    function: Function,
-    call: fn(&Fmu) -> fmi2Status,
-    when_allowed: fmi2Status,
-}
-
 /// Every state-dependent export except fmi2FreeInstance (which every test calls, in every
 /// state, when an `Fmu` is dropped).
 fn calls() -> Vec<Call> {
     use Function::*;
-    let c = |function, call: fn(&Fmu) -> fmi2Status, when_allowed| Call {
-        function,
-        call,
-        when_allowed,
-    };
+    let c = Call::new;
     // SAFETY (all closures): the component is live; every pointer passed is NULL with a
     // count of 0, or valid for the count given; state handles come from this library.
     vec![

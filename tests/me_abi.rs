@@ -151,54 +151,9 @@ fn in_state(name: &str, target: State) -> Fmu {
     f
 }
 
-/// Like `abi.rs`: the call returns `status`, one logStatusError message contains `parts`,
-/// and the instance is bit-identical before and after.
-fn assert_rejected(
-    f: &Fmu,
-    status: fmi2Status,
-    parts: &[&str],
-    call: impl FnOnce(&Fmu) -> fmi2Status,
-) {
-    let before = f.snapshot();
-    f.take_log();
-    let got = call(f);
-    let log = f.take_log();
-    assert_eq!(
-        got, status,
-        "expected {status:?} for {parts:?}; log: {log:#?}"
-    );
-    let errors: Vec<_> = log
-        .iter()
-        .filter(|e| e.category == "logStatusError")
-        .collect();
-    assert_eq!(errors.len(), 1, "one message per refused call: {log:#?}");
-    assert!(
-        parts.iter().all(|p| errors[0].message.contains(p)),
-        "{parts:?} not in {:?}",
-        errors[0].message
-    );
-    assert_eq!(errors[0].format, "%s");
-    assert_eq!(
-        before,
-        f.snapshot(),
-        "the rejected call ({parts:?}) changed the instance"
-    );
-}
-
-/// One state-dependent call with valid arguments, and what it returns where allowed.
-struct Call {
-    function: Function,
-    call: fn(&Fmu) -> fmi2Status,
-    when_allowed: fmi2Status,
-}
-
 fn calls() -> Vec<Call> {
     use Function::*;
-    let c = |function, call: fn(&Fmu) -> fmi2Status, when_allowed| Call {
-        function,
-        call,
-        when_allowed,
-    };
+    let c = Call::new;
     vec![
         c(EnterEventMode, enter_event_mode, OK),
         c(NewDiscreteStates, |f| new_discrete_states(f).0, OK),
@@ -348,7 +303,7 @@ fn every_call_in_every_reachable_state_follows_the_standard() {
             } else {
                 let expected =
                     format!("Illegal call sequence: {name} is not allowed in state {state}");
-                assert_rejected(&f, ERROR, &[&expected], |f| (call.call)(f));
+                assert_rejected_once(&f, ERROR, &[&expected], |f| (call.call)(f));
             }
         }
     }
@@ -358,7 +313,7 @@ fn every_call_in_every_reachable_state_follows_the_standard() {
 #[test]
 fn functions_of_the_other_interface_are_illegal_calls() {
     let f = in_state("me", State::EventMode);
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &[
@@ -380,7 +335,7 @@ fn functions_of_the_other_interface_are_illegal_calls() {
         }),
         ("fmi2SetTime", |f: &Fmu| set_time(f, 0.0)),
     ] {
-        assert_rejected(
+        assert_rejected_once(
             &cs,
             ERROR,
             &[name, "Model Exchange", "instantiated for Co-Simulation"],
@@ -531,7 +486,7 @@ fn a_simple_importer_integrates_what_cosimulation_steps() {
 fn bad_inputs_are_refused_and_change_nothing() {
     let f = in_state("bad", State::ContinuousTimeMode);
     let x = states(&f);
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["fmi2SetContinuousStates", "nx = 24", "25 continuous states"],
@@ -539,18 +494,18 @@ fn bad_inputs_are_refused_and_change_nothing() {
     );
     let mut nan = x.clone();
     nan[9] = f64::NAN;
-    assert_rejected(&f, ERROR, &["x[9] (delta13) = NaN is not finite"], |f| {
+    assert_rejected_once(&f, ERROR, &["x[9] (delta13) = NaN is not finite"], |f| {
         set_states(f, &nan)
     });
     let mut huge = x.clone();
     huge[0] = 1e300;
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["would not be a finite number", "nothing was changed"],
         |f| set_states(f, &huge),
     );
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["fmi2SetContinuousStates", "argument x is NULL"],
@@ -559,22 +514,22 @@ fn bad_inputs_are_refused_and_change_nothing() {
             unsafe { fmi2SetContinuousStates(f.c(), null(), NX) }
         },
     );
-    assert_rejected(&f, ERROR, &["fmi2GetDerivatives", "nx = 3"], |f| {
+    assert_rejected_once(&f, ERROR, &["fmi2GetDerivatives", "nx = 3"], |f| {
         vector(f, fmi2GetDerivatives, 3).err().unwrap_or(OK)
     });
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["fmi2GetEventIndicators", "ni = 25", "4 event indicators"],
         |f| vector(f, fmi2GetEventIndicators, NX).err().unwrap_or(OK),
     );
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["fmi2SetTime", "time = NaN s must be finite"],
         |f| set_time(f, f64::NAN),
     );
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["fmi2CompletedIntegratorStep", "enterEventMode is NULL"],
@@ -585,7 +540,7 @@ fn bad_inputs_are_refused_and_change_nothing() {
         },
     );
     // A tunable parameter waits for Event Mode; the inputs may be set now.
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &[
@@ -628,13 +583,13 @@ fn settings_that_need_the_fmus_own_stepper_are_refused_in_model_exchange() {
             vec!["member_vr[1] = 23", "allowed in Model Exchange: 0"],
         ),
     ] {
-        assert_rejected(&f, ERROR, &parts, |f| f.set_int(vr, v));
+        assert_rejected_once(&f, ERROR, &parts, |f| f.set_int(vr, v));
     }
     for (vr, name) in [
         (V::EnergyBalance, "energy_balance = true"),
         (V::RecordPoincare, "record_poincare = true"),
     ] {
-        assert_rejected(
+        assert_rejected_once(
             &f,
             ERROR,
             &[name, "allowed in Model Exchange: false"],
@@ -661,7 +616,7 @@ fn fmu_states_restore_within_model_exchange_only() {
     assert_eq!(g.real(V::Phase), combining_gear::model::wrap_tau(40.0));
     // Not into a Co-Simulation instance.
     let cs = Fmu::new("cs");
-    assert_rejected(
+    assert_rejected_once(
         &cs,
         ERROR,
         &["saved by an instance of Model Exchange", "Co-Simulation"],
@@ -757,7 +712,7 @@ fn jacobians(
     (analytic, difference)
 }
 
-/// A refusable `fmi2GetDirectionalDerivative` call, for [`assert_rejected`].
+/// A refusable `fmi2GetDirectionalDerivative` call, for [`assert_rejected_once`].
 fn dd_call<'a>(u: &'a [u32], k: &'a [u32], dv: &'a [f64]) -> impl FnOnce(&Fmu) -> fmi2Status + 'a {
     move |f: &Fmu| directional(f, u, k, dv).err().unwrap_or(OK)
 }
@@ -937,7 +892,7 @@ fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
     let xs: Vec<u32> = GEAR_INFO.states().map(|(s, _)| s.vr).collect();
     let mut out = [0.0; 2];
 
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &[
@@ -947,13 +902,13 @@ fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
         ],
         dd_call(&[ders[0], V::Omega as u32], &[xs[0]], &[1.0]),
     );
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["vUnknown_ref[0]", "4294967", "no variable"],
         dd_call(&[u32::MAX - 1], &[xs[0]], &[1.0]),
     );
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &[
@@ -964,20 +919,20 @@ fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
         ],
         dd_call(&[ders[0]], &[V::Omega as u32], &[1.0]),
     );
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["vKnown_ref[0]", "(der(delta13))"],
         dd_call(&[ders[0]], &[ders[9]], &[1.0]),
     );
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["dvKnown[1] = NaN", "(for phi)", "not finite"],
         dd_call(&[ders[0]], &[xs[0], xs[24]], &[1.0, f64::NAN]),
     );
     // SAFETY: NULL with a count: refused before any read.
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["fmi2GetDirectionalDerivative", "vUnknown_ref"],
@@ -994,7 +949,7 @@ fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
         },
     );
     // SAFETY: as above.
-    assert_rejected(
+    assert_rejected_once(
         &f,
         ERROR,
         &["fmi2GetDirectionalDerivative", "dvUnknown"],
@@ -1029,7 +984,7 @@ fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
     assert_eq!(directional(&f, &[], &[], &[]), Ok(vec![]));
     // Before initialization: an illegal call, named as such.
     let g = gear("dd-instantiated");
-    assert_rejected(
+    assert_rejected_once(
         &g,
         ERROR,
         &["fmi2GetDirectionalDerivative", "Illegal call sequence"],
@@ -1039,7 +994,7 @@ fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
     let cs = Fmu::new("dd-cs");
     cs.to_init(None);
     assert_eq!(cs.exit_init(), OK);
-    assert_rejected(
+    assert_rejected_once(
         &cs,
         ERROR,
         &[

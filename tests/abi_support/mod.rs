@@ -828,3 +828,64 @@ pub fn without_state_code(bytes: &[u8]) -> Vec<u8> {
     b[STATE_CODE_AT..STATE_CODE_AT + 4].fill(0);
     b
 }
+
+// ---------------------------------------------------------------------------------------
+// Shared by the state-machine and refusal tests of both interfaces
+// ---------------------------------------------------------------------------------------
+
+/// One state-dependent export called with valid arguments, and the status it returns
+/// when the call is allowed.
+pub struct Call {
+    /// The function called.
+    pub function: Function,
+    /// The call, on a live instance.
+    pub call: fn(&Fmu) -> fmi2Status,
+    /// What it returns where the standard allows it.
+    pub when_allowed: fmi2Status,
+}
+
+impl Call {
+    /// A row of a call table.
+    pub fn new(function: Function, call: fn(&Fmu) -> fmi2Status, when_allowed: fmi2Status) -> Self {
+        Call {
+            function,
+            call,
+            when_allowed,
+        }
+    }
+}
+
+/// The call returns `status`, exactly one logStatusError message is logged and it contains
+/// `parts`, and the instance is bit-identical before and after (the Model Exchange tests;
+/// `tests/abi.rs` has a form that allows further messages).
+pub fn assert_rejected_once(
+    f: &Fmu,
+    status: fmi2Status,
+    parts: &[&str],
+    call: impl FnOnce(&Fmu) -> fmi2Status,
+) {
+    let before = f.snapshot();
+    f.take_log();
+    let got = call(f);
+    let log = f.take_log();
+    assert_eq!(
+        got, status,
+        "expected {status:?} for {parts:?}; log: {log:#?}"
+    );
+    let errors: Vec<_> = log
+        .iter()
+        .filter(|e| e.category == "logStatusError")
+        .collect();
+    assert_eq!(errors.len(), 1, "one message per refused call: {log:#?}");
+    assert!(
+        parts.iter().all(|p| errors[0].message.contains(p)),
+        "{parts:?} not in {:?}",
+        errors[0].message
+    );
+    assert_eq!(errors[0].format, "%s");
+    assert_eq!(
+        before,
+        f.snapshot(),
+        "the rejected call ({parts:?}) changed the instance"
+    );
+}
