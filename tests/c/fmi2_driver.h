@@ -75,6 +75,8 @@ typedef fmi2Status (*completed_t)(fmi2Component, int, int *, int *);
 typedef fmi2Status (*set_time_t)(fmi2Component, double);
 typedef fmi2Status (*set_states_t)(fmi2Component, const double *, size_t);
 typedef fmi2Status (*vector_t)(fmi2Component, double *, size_t);
+typedef fmi2Status (*directional_t)(fmi2Component, const fmi2ValueReference *, size_t,
+                                    const fmi2ValueReference *, size_t, const double *, double *);
 
 /* The functions the drivers call, each named as the library exports it (X-macro: type,
  * name). */
@@ -106,7 +108,8 @@ typedef fmi2Status (*vector_t)(fmi2Component, double *, size_t);
     X(vector_t, fmi2GetContinuousStates)                   \
     X(vector_t, fmi2GetDerivatives)                        \
     X(vector_t, fmi2GetEventIndicators)                    \
-    X(vector_t, fmi2GetNominalsOfContinuousStates)
+    X(vector_t, fmi2GetNominalsOfContinuousStates)         \
+    X(directional_t, fmi2GetDirectionalDerivative)
 
 #define FMI2_DECLARE(type, name) static type name;
 FMI2_FUNCTIONS(FMI2_DECLARE)
