@@ -169,52 +169,60 @@ impl Ensemble {
         }
     }
 
-    /// [`Ensemble::step`] with `W` lanes on `unit`.
+    /// [`Ensemble::step`] with `W` lanes on `unit`: the running members in groups of `W`,
+    /// each group's step compiled for `unit` ([`crate::simd::on_unit`]).
     pub fn step_lanes<const W: usize>(&mut self, unit: Unit, h: f64) {
         let numerics = self.numerics;
-        let running: Vec<usize> = (0..self.members.len())
-            .filter(|&k| self.members[k].failure.is_none())
+        let mut running: Vec<&mut Member> = self
+            .members
+            .iter_mut()
+            .filter(|m| m.failure.is_none())
             .collect();
-        for group in running.chunks(W) {
-            let mut lanes: Vec<Member> = group.iter().map(|&k| self.members[k].clone()).collect();
-            let models: Vec<ReducedGear> = lanes.iter().map(|m| m.model).collect();
+        for group in running.chunks_mut(W) {
+            let models: Vec<ReducedGear> = group.iter().map(|m| m.model).collect();
             match numerics.method() {
-                None => run_group::<W, NY, _>(
+                None => crate::simd::on_unit(
                     unit,
-                    &mut lanes,
-                    h,
-                    &numerics,
-                    &models,
-                    |_| Kind::Plain,
-                    None,
+                    GroupStep::<W, NY, _, _> {
+                        unit,
+                        members: group,
+                        h,
+                        numerics: &numerics,
+                        systems: &models,
+                        kind: |_| Kind::Plain,
+                        method: None,
+                    },
                 ),
                 Some(LyapunovMethod::TwoTrajectory) => {
                     let systems: Vec<_> = models.iter().map(PairSystem).collect();
-                    run_group::<W, NA, _>(
+                    crate::simd::on_unit(
                         unit,
-                        &mut lanes,
-                        h,
-                        &numerics,
-                        &systems,
-                        |_| Kind::Pair,
-                        Some(LyapunovMethod::TwoTrajectory),
+                        GroupStep::<W, NA, _, _> {
+                            unit,
+                            members: group,
+                            h,
+                            numerics: &numerics,
+                            systems: &systems,
+                            kind: |_| Kind::Pair,
+                            method: Some(LyapunovMethod::TwoTrajectory),
+                        },
                     )
                 }
                 Some(LyapunovMethod::Variational) => {
                     let systems: Vec<_> = models.iter().map(TangentSystem).collect();
-                    run_group::<W, NA, _>(
+                    crate::simd::on_unit(
                         unit,
-                        &mut lanes,
-                        h,
-                        &numerics,
-                        &systems,
-                        Kind::Tangent,
-                        Some(LyapunovMethod::Variational),
+                        GroupStep::<W, NA, _, _> {
+                            unit,
+                            members: group,
+                            h,
+                            numerics: &numerics,
+                            systems: &systems,
+                            kind: Kind::Tangent,
+                            method: Some(LyapunovMethod::Variational),
+                        },
                     )
                 }
-            }
-            for (&k, m) in group.iter().zip(lanes) {
-                self.members[k] = m;
             }
         }
     }
@@ -371,17 +379,65 @@ fn set_lane<const W: usize, const M: usize>(z: &mut [Lanes<W>; M], k: usize, y: 
     }
 }
 
-/// Integrates one communication step of `h` seconds for up to `W` members in lockstep.
-#[allow(clippy::too_many_arguments)]
-fn run_group<const W: usize, const M: usize, S: OdeSystem<M>>(
+/// One communication step of a group of up to `W` members, as a [`crate::simd::Job`]
+/// (compiled for the unit it runs on).
+struct GroupStep<'a, 'b, const W: usize, const M: usize, S, K> {
     unit: Unit,
-    members: &mut [Member],
+    members: &'a mut [&'b mut Member],
+    h: f64,
+    numerics: &'a Numerics,
+    systems: &'a [S],
+    kind: K,
+    method: Option<LyapunovMethod>,
+}
+
+impl<const W: usize, const M: usize, S, K> crate::simd::Job for GroupStep<'_, '_, W, M, S, K>
+where
+    S: OdeSystem<M>,
+    K: Fn(Option<[Lanes<W>; 2]>) -> Kind<Lanes<W>>,
+{
+    #[inline(always)]
+    fn run(self) {
+        run_group::<W, M, S, K>(
+            self.unit,
+            self.members,
+            self.h,
+            self.numerics,
+            self.systems,
+            self.kind,
+            self.method,
+        );
+    }
+}
+
+/// Integrates one communication step of `h` seconds for up to `W` members in lockstep.
+///
+/// Between the members' piece boundaries the lanes take a batch of substeps in which the
+/// per-member work is lane operations: the crossing test, the phase wrap, the λ₁
+/// renormalisation and the sums (in lanes until the member's step ends), the work counters
+/// (added per batch: the wrapping sums are the same). A member whose substep crosses a
+/// backlash boundary is located by the scalar stepper and put back in its lane. Finiteness,
+/// which the single stepper tests after every located substep (and every 64th without
+/// location), is tested where the result shows: a non-finite state stays non-finite under
+/// every substep (each state is its old value plus an increment, and neither the phase wrap
+/// nor the renormalisation makes a non-finite value finite), so with location the test at the
+/// end of the piece fails the member with the error of the substep that went non-finite
+/// (`NonFinite` at the substep size), before anything of the piece is kept; without
+/// location the batches end at the 64th substeps, where the single stepper tests.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn run_group<const W: usize, const M: usize, S, K>(
+    unit: Unit,
+    members: &mut [&mut Member],
     h: f64,
     numerics: &Numerics,
     systems: &[S],
-    kind: impl Fn(Option<[Lanes<W>; 2]>) -> Kind<Lanes<W>>,
+    kind: K,
     method: Option<LyapunovMethod>,
-) {
+) where
+    S: OdeSystem<M>,
+    K: Fn(Option<[Lanes<W>; 2]>) -> Kind<Lanes<W>>,
+{
     let n = members.len();
     let mut coeffs = Coeffs::<Lanes<W>>::splat(members[0].model.coeffs());
     coeffs.same_phase = members.iter().all(|m| m.model.coeffs().same_phase);
@@ -392,20 +448,29 @@ fn run_group<const W: usize, const M: usize, S: OdeSystem<M>>(
         .iter()
         .map(|m| Progress::new(m, h, numerics))
         .collect();
-    for m in members.iter_mut() {
+    let zero = Lanes::<W>::splat(0.0);
+    let (mut za, mut zb) = ([zero; M], [zero; M]);
+    let (mut sums, mut times) = (zero, zero);
+    let mut b = zero;
+    let mut active = [false; W];
+    for (k, m) in members.iter_mut().enumerate() {
         m.engine.samples.clear();
         m.engine.samples_taken = 0;
-    }
-    let zero = Lanes::<W>::splat(0.0);
-    let mut z = [zero; M];
-    for (k, m) in members.iter().enumerate() {
         let y: [f64; M] = std::array::from_fn(|i| m.engine.z[i]);
-        set_lane(&mut z, k, &y);
+        set_lane(&mut za, k, &y);
+        sums.0[k] = m.engine.lyapunov_sum;
+        times.0[k] = m.engine.lyapunov_time;
+        b.0[k] = m.model.params.b;
+        active[k] = true;
     }
-    let (mut f0, mut y1) = ([zero; M], [zero; M]);
+    // The state before and after a substep; swapped by reference after each.
+    let (mut z, mut y1) = (&mut za, &mut zb);
+    let mut f0 = [zero; M];
     let mut rot = Rotation::<Lanes<W>>::none();
-    let mut hs = Lanes::<W>::splat(0.0);
-    let mut slopes = [Lanes::<W>::splat(0.0); 2];
+    let mut hs = zero;
+    let mut slopes = [zero; 2];
+    let locate = numerics.locate;
+    let d0 = numerics.d0;
     let fail = |m: &mut Member, g: &mut Progress, e: SlaveError| {
         m.engine = g.saved.clone();
         m.failure = Some(e);
@@ -414,11 +479,17 @@ fn run_group<const W: usize, const M: usize, S: OdeSystem<M>>(
     loop {
         // Members between pieces: finish the piece, start the next or end the step.
         for k in 0..n {
-            let (m, g) = (&mut members[k], &mut progress[k]);
+            let (m, g) = (&mut *members[k], &mut progress[k]);
             if !g.active || g.k < g.n {
                 continue;
             }
-            let y = lane_of(&z, k);
+            let y = lane_of(z, k);
+            if locate && g.n > 0 && !all_finite(&y) {
+                let at = g.h;
+                fail(m, g, SolverError::NonFinite { at }.into());
+                active[k] = false;
+                continue;
+            }
             match next_piece(m, g, &systems[k], &y, numerics.record) {
                 Ok(true) => {
                     hs.0[k] = g.h;
@@ -426,7 +497,10 @@ fn run_group<const W: usize, const M: usize, S: OdeSystem<M>>(
                 }
                 Ok(false) => {
                     g.active = false;
+                    active[k] = false;
                     m.engine.z[..M].copy_from_slice(&y);
+                    m.engine.lyapunov_sum = sums.0[k];
+                    m.engine.lyapunov_time = times.0[k];
                     let result = m.engine.check_finite(DIVERGENCE_LIMIT).and_then(|()| {
                         snapshot_finite(&m.model, &m.engine.state()).map_err(|what| {
                             SlaveError::Diverged {
@@ -438,187 +512,197 @@ fn run_group<const W: usize, const M: usize, S: OdeSystem<M>>(
                         fail(m, g, e);
                     }
                 }
-                Err(e) => fail(m, g, SlaveError::from(e)),
-            }
-        }
-        if !progress.iter().any(|g| g.active) {
-            break;
-        }
-        let locate = numerics.locate;
-        let kind = kind(locate.then_some(slopes));
-        crate::simd::substep(
-            unit, &coeffs, kind, &mut rot, &z, &mut f0, true, hs, &mut y1,
-        );
-        // Which members cross a backlash boundary: they are located on their own.
-        let mut crossing = [false; W];
-        let mut scalar = Vec::new();
-        for k in 0..n {
-            if !progress[k].active || !locate {
-                continue;
-            }
-            let b = members[k].model.params.b;
-            let at = |v: &[Lanes<W>; M]| [v[state::D13].0[k], v[state::D23].0[k]];
-            if crosses_deflections(b, at(&z), at(&y1)) {
-                crossing[k] = true;
-                scalar.push((k, lane_of(&z, k), lane_of(&f0, k), lane_of(&y1, k)));
-            }
-        }
-        z = y1;
-        // The others: accepted, observed (phase wrap, λ₁ renormalisation) on their lanes.
-        let mut renormal = [false; W];
-        for k in 0..n {
-            let g = &progress[k];
-            if !g.active || crossing[k] {
-                continue;
-            }
-            let st = &mut members[k].engine.integrator.stats;
-            st.rhs_evaluations = st.rhs_evaluations.wrapping_add(4);
-            st.accepted_steps = st.accepted_steps.wrapping_add(1);
-            let phi = &mut z[state::PHI].0[k];
-            if !(0.0..TAU).contains(phi) {
-                *phi = wrap_tau(*phi);
-            }
-            renormal[k] = true;
-        }
-        if let Some(method) = method {
-            let mut sums: Vec<(&mut f64, &mut f64)> = members
-                .iter_mut()
-                .map(|m| (&mut m.engine.lyapunov_sum, &mut m.engine.lyapunov_time))
-                .collect();
-            renormalize_lanes(&mut z, &hs, &renormal, method, numerics.d0, &mut sums);
-        }
-        let finite = if locate || progress.iter().any(|g| g.active && g.k % 64 == 63) {
-            finite_lanes(&z)
-        } else {
-            [true; W]
-        };
-        for k in 0..n {
-            let (m, g) = (&mut members[k], &mut progress[k]);
-            if renormal[k] && locate && !finite[k] {
-                let at = g.h;
-                fail(m, g, SolverError::NonFinite { at }.into());
-            }
-        }
-        for (k, mut y, mut f, mut y_1) in scalar {
-            let (m, g) = (&mut members[k], &mut progress[k]);
-            let e = &mut m.engine;
-            bump4(&mut e.integrator);
-            let (d0, sum, time) = (numerics.d0, &mut e.lyapunov_sum, &mut e.lyapunov_time);
-            let r = e.integrator.finish_with_location(
-                &systems[k],
-                &mut y,
-                &mut f,
-                &mut y_1,
-                g.h,
-                &g.settings,
-                &mut g.mode,
-                &mut |y: &mut [f64; M], h| observe(y, h, method, d0, sum, time),
-            );
-            set_lane(&mut z, k, &y);
-            set_slopes(&mut slopes, k, &g.mode);
-            if let Err(e) = r {
-                fail(m, g, e.into());
-            }
-        }
-        for k in 0..n {
-            let (m, g) = (&mut members[k], &mut progress[k]);
-            if !g.active {
-                continue;
-            }
-            let step = g.k;
-            g.k += 1;
-            if step % 64 == 63 {
-                let ok = if crossing[k] {
-                    all_finite(&lane_of(&z, k))
-                } else {
-                    finite[k]
-                };
-                if !ok {
-                    let at = (step + 1) as f64 * g.h;
-                    fail(m, g, SolverError::NonFinite { at }.into());
+                Err(e) => {
+                    fail(m, g, SlaveError::from(e));
+                    active[k] = false;
                 }
             }
         }
-    }
-}
-
-/// [`crate::model::kernel::crosses`] on the deflections Δ13, Δ23 at both ends of a step.
-#[inline]
-fn crosses_deflections(b: f64, d: [f64; 2], d1: [f64; 2]) -> bool {
-    let mut any = false;
-    for i in 0..2 {
-        any |= (d[i] - b) * (d1[i] - b) < 0.0;
-        any |= (d[i] + b) * (d1[i] + b) < 0.0;
-    }
-    any
-}
-
-/// [`all_finite`] of each lane.
-fn finite_lanes<const W: usize, const M: usize>(z: &[Lanes<W>; M]) -> [bool; W] {
-    const EXP: u64 = 0x7ff0_0000_0000_0000;
-    let mut carry = [0u64; W];
-    for v in z {
-        for (c, x) in carry.iter_mut().zip(&v.0) {
-            *c |= (x.to_bits() & EXP) + (1 << 52);
+        // Substeps until the next piece boundary of a running member (without location,
+        // or the next 64th substep, where the single stepper tests finiteness).
+        let mut batch = u64::MAX;
+        for g in progress.iter().filter(|g| g.active) {
+            batch = batch.min(g.n - g.k);
+            if !locate {
+                batch = batch.min(64 - g.k % 64);
+            }
+        }
+        if batch == u64::MAX {
+            break;
+        }
+        let mut crossed = [0u64; W];
+        for _ in 0..batch {
+            let kind = kind(locate.then_some(slopes));
+            crate::simd::substep(unit, &coeffs, kind, &mut rot, z, &mut f0, true, hs, y1);
+            // Which members cross a backlash boundary: they are located on their own.
+            let crossing = if locate {
+                crossing_lanes(&b, z, y1, &active)
+            } else {
+                [false; W]
+            };
+            std::mem::swap(&mut z, &mut y1);
+            // `y1` now holds the state before the substep, `z` the state after.
+            if crossing.iter().any(|&c| c) {
+                for k in 0..n {
+                    if !crossing[k] {
+                        continue;
+                    }
+                    let (mut y, mut f, mut y_1) = (lane_of(y1, k), lane_of(&f0, k), lane_of(z, k));
+                    let (m, g) = (&mut *members[k], &mut progress[k]);
+                    crossed[k] += 1;
+                    let e = &mut m.engine;
+                    bump4(&mut e.integrator);
+                    let (sum, time) = (&mut sums.0[k], &mut times.0[k]);
+                    let r = e.integrator.finish_with_location(
+                        &systems[k],
+                        &mut y,
+                        &mut f,
+                        &mut y_1,
+                        g.h,
+                        &g.settings,
+                        &mut g.mode,
+                        &mut |y: &mut [f64; M], h| observe(y, h, method, d0, sum, time),
+                    );
+                    set_lane(z, k, &y);
+                    set_slopes(&mut slopes, k, &g.mode);
+                    if let Err(e) = r {
+                        fail(m, g, e.into());
+                        active[k] = false;
+                    }
+                }
+            }
+            // The others: observed (phase wrap, λ₁ renormalisation) on their lanes (the
+            // located ones' phases are wrapped already).
+            wrap_phase_lanes(&mut z[state::PHI]);
+            if let Some(method) = method {
+                let on: [bool; W] = std::array::from_fn(|k| active[k] && !crossing[k]);
+                renormalize_lanes(z, &hs, &on, method, d0, &mut sums, &mut times);
+            }
+        }
+        // The batch's substeps in the counters of the members still running, and the
+        // single stepper's test at every 64th substep without location.
+        for k in 0..n {
+            let (m, g) = (&mut *members[k], &mut progress[k]);
+            if !g.active {
+                continue;
+            }
+            g.k += batch;
+            let st = &mut m.engine.integrator.stats;
+            st.rhs_evaluations = st.rhs_evaluations.wrapping_add(4 * (batch - crossed[k]));
+            st.accepted_steps = st.accepted_steps.wrapping_add(batch - crossed[k]);
+            if !locate && g.k % 64 == 0 && !all_finite(&lane_of(z, k)) {
+                let at = g.k as f64 * g.h;
+                fail(m, g, SolverError::NonFinite { at }.into());
+                active[k] = false;
+            }
         }
     }
-    carry.map(|c| c >> 63 == 0)
 }
 
-/// [`renormalize`] on the lanes `on` of `z` (each lane's piece `h`), with the same
-/// operations in the same order lane by lane; the logarithms one lane at a time.
+/// [`crate::model::kernel::crosses`] of each lane `active` from `z` to `z1`.
+#[inline(always)]
+fn crossing_lanes<const W: usize, const M: usize>(
+    b: &Lanes<W>,
+    z: &[Lanes<W>; M],
+    z1: &[Lanes<W>; M],
+    active: &[bool; W],
+) -> [bool; W] {
+    let mut any = [false; W];
+    for i in [state::D13, state::D23] {
+        let (d, d1) = (z[i], z1[i]);
+        let (above, above1) = (d - *b, d1 - *b);
+        let (below, below1) = (d + *b, d1 + *b);
+        let (s, t) = (above * above1, below * below1);
+        for k in 0..W {
+            any[k] |= (s.0[k] < 0.0) | (t.0[k] < 0.0);
+        }
+    }
+    std::array::from_fn(|k| any[k] & active[k])
+}
+
+/// [`ReducedGear::wrap_phase`] of every lane.
+#[inline(always)]
+fn wrap_phase_lanes<const W: usize>(phi: &mut Lanes<W>) {
+    let outside = phi
+        .0
+        .iter()
+        .fold(false, |o, &x| o | !((x >= 0.0) & (x < TAU)));
+    if outside {
+        for x in phi.0.iter_mut() {
+            if !(0.0..TAU).contains(x) {
+                *x = wrap_tau(*x);
+            }
+        }
+    }
+}
+
+/// [`renormalize`] on the lanes `on` of `z` (each lane's piece `h`, its sums in `sums`
+/// and `times`), with the same operations in the same order lane by lane; the logarithms
+/// one lane at a time.
+#[inline(always)]
 fn renormalize_lanes<const W: usize, const M: usize>(
     z: &mut [Lanes<W>; M],
     h: &Lanes<W>,
     on: &[bool; W],
     method: LyapunovMethod,
     d0: f64,
-    sums: &mut [(&mut f64, &mut f64)],
+    sums: &mut Lanes<W>,
+    times: &mut Lanes<W>,
 ) {
     let p = M - NY;
-    let mut squares = [0.0f64; W];
-    for i in 0..p {
-        for (k, sq) in squares.iter_mut().enumerate() {
-            let d = match method {
-                LyapunovMethod::TwoTrajectory => z[NY + i].0[k] - z[i].0[k],
-                LyapunovMethod::Variational => z[NY + i].0[k],
+    let difference = |i: usize, z: &[Lanes<W>; M]| match method {
+        LyapunovMethod::TwoTrajectory => z[NY + i] - z[i],
+        LyapunovMethod::Variational => z[NY + i],
+    };
+    // The scalar sum starts at −0.0, which adds nothing to the first square.
+    let d = difference(0, z);
+    let mut squares = d * d;
+    for i in 1..p {
+        let d = difference(i, z);
+        squares = squares + d * d;
+    }
+    let mut l = squares;
+    for x in l.0.iter_mut() {
+        *x = x.sqrt();
+    }
+    let apply: [bool; W] = std::array::from_fn(|k| on[k] & (l.0[k] > 0.0) & l.0[k].is_finite());
+    for k in 0..W {
+        if apply[k] {
+            sums.0[k] += match method {
+                LyapunovMethod::TwoTrajectory => (l.0[k] / d0).ln(),
+                LyapunovMethod::Variational => l.0[k].ln(),
             };
-            // The scalar sum starts at −0.0, which adds nothing to a square.
-            *sq = if i == 0 { d * d } else { *sq + d * d };
+        }
+        if on[k] {
+            times.0[k] += h.0[k];
         }
     }
-    let mut scale = [1.0f64; W];
-    let mut apply = [false; W];
-    for (k, (sum, time)) in sums.iter_mut().enumerate() {
-        if !on[k] {
-            continue;
-        }
-        let l = squares[k].sqrt();
-        if l > 0.0 && l.is_finite() {
-            apply[k] = true;
-            match method {
-                LyapunovMethod::TwoTrajectory => {
-                    **sum += (l / d0).ln();
-                    scale[k] = d0 / l;
-                }
-                LyapunovMethod::Variational => {
-                    **sum += l.ln();
-                    scale[k] = l;
+    if !apply.iter().any(|&a| a) {
+        return;
+    }
+    match method {
+        LyapunovMethod::TwoTrajectory => {
+            let d0 = Lanes::<W>::splat(d0);
+            let mut scale = d0;
+            for k in 0..W {
+                scale.0[k] = d0.0[k] / l.0[k];
+            }
+            for i in 0..p {
+                let (r, v) = (z[i], z[NY + i]);
+                let new = r + (v - r) * scale;
+                for k in 0..W {
+                    z[NY + i].0[k] = if apply[k] { new.0[k] } else { v.0[k] };
                 }
             }
         }
-        **time += h.0[k];
-    }
-    for i in 0..p {
-        for k in 0..W {
-            if !apply[k] {
-                continue;
+        LyapunovMethod::Variational => {
+            for i in 0..p {
+                let v = z[NY + i];
+                for k in 0..W {
+                    let q = v.0[k] / l.0[k];
+                    z[NY + i].0[k] = if apply[k] { q } else { v.0[k] };
+                }
             }
-            let (r, v) = (z[i].0[k], z[NY + i].0[k]);
-            z[NY + i].0[k] = match method {
-                LyapunovMethod::TwoTrajectory => r + (v - r) * scale[k],
-                LyapunovMethod::Variational => v / scale[k],
-            };
         }
     }
 }
@@ -698,7 +782,8 @@ mod tests {
             }),
             gear(|p, _| {
                 x(p);
-                p.en = 1e9;
+                p.en = 1e306;
+                p.xi = -0.3;
             }),
             gear(|p, _| {
                 x(p);
@@ -858,6 +943,34 @@ mod tests {
             ..numerics(true, 2)
         };
         compare(&mixed(Excitation::Time), n, 2, 10);
+    }
+
+    /// A member whose state overflows within a step (negative damping at a huge Eₙ) fails
+    /// with the single engine's error: with location the non-finite substep's, without it
+    /// the 64th substep's.
+    #[test]
+    fn members_going_non_finite_fail_as_single_engines_do() {
+        let mut models = mixed(Excitation::Time);
+        models[3] = gear(|p, _| {
+            p.en = 1e306;
+            p.xi = -0.3;
+        });
+        for locate in [true, false] {
+            for lyapunov in [0, 1, 2] {
+                compare(&models, numerics(locate, lyapunov), lyapunov, 4);
+            }
+        }
+        let y0 = [models[3].rest_state([0.0; 2], [0.0; 2])];
+        let mut e = Ensemble::new(&models[3..4], &y0, numerics(true, 0)).expect("an ensemble");
+        e.step(3.0 * TAU / (models[3].params.omega * models[3].derived.omega_n));
+        assert!(
+            matches!(
+                e.member(0).failure,
+                Some(SlaveError::Solver(SolverError::NonFinite { .. }))
+            ),
+            "{:?}",
+            e.member(0).failure
+        );
     }
 
     #[test]

@@ -7,6 +7,9 @@
 //! operations stay the same IEEE operations in the same order (Rust never fuses
 //! `a * b + c`), so every unit gives the same bits; the portable build runs on any x86-64.
 //!
+//! Beside the substep, any [`Job`] runs on a unit ([`on_unit`]): the ensembles' lockstep
+//! loop is compiled so, its per-member lane work included.
+//!
 //! This is the one module outside `fmi2` with `unsafe`: calling a function compiled for
 //! features the CPU lacks is undefined behaviour, so each call is guarded by the run-time
 //! detection of exactly the features the function enables.
@@ -72,6 +75,47 @@ impl Unit {
             Self::Avx512 => 8,
         }
     }
+}
+
+/// Work to be compiled for a vector unit: [`on_unit`] runs [`Job::run`] inside a function
+/// compiled with the unit's target features, into which `run` (marked `#[inline(always)]`)
+/// and what it inlines are compiled, so lane loops there map onto the unit's registers.
+pub trait Job {
+    /// Does the work.
+    fn run(self);
+}
+
+/// Runs `job` on `unit` (the baseline code if the CPU lacks it).
+#[inline(always)]
+pub fn on_unit<J: Job>(unit: Unit, job: J) {
+    #[cfg(target_arch = "x86_64")]
+    match unit {
+        Unit::Avx512 if unit.available() => {
+            // SAFETY: the CPU has avx512f, avx512dq and avx512vl (checked just above), the
+            // only features `job_avx512` is compiled for beyond the baseline.
+            return unsafe { job_avx512(job) };
+        }
+        Unit::Avx2 if unit.available() => {
+            // SAFETY: the CPU has avx2 (checked just above), the only feature `job_avx2`
+            // is compiled for beyond the baseline.
+            return unsafe { job_avx2(job) };
+        }
+        _ => {}
+    }
+    let _ = unit;
+    job.run();
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+fn job_avx512<J: Job>(job: J) {
+    job.run();
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn job_avx2<J: Job>(job: J) {
+    job.run();
 }
 
 /// [`kernel::substep`] on `unit` (the baseline code if the CPU lacks it).

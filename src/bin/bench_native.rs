@@ -3,9 +3,12 @@
 //!
 //! `cargo run --release --bin bench_native [-- PERIODS [--default-only]]`, or
 //! `-- --plane N` for the native plane loop (the harness's baseline), or
-//! `-- --ensemble [PERIODS [UNIT [LYAPUNOV]]]` for one core's throughput on a block of
-//! cells, cell by cell through the slave against ensembles in SIMD lanes (UNIT: single,
-//! scalar, avx2, avx512 or all, the default; LYAPUNOV: 0, 1 or 2, default all three). Prints one line per configuration; it measures and asserts nothing.
+//! `-- --ensemble [PERIODS [UNIT [LYAPUNOV [CELLS]]]]` for one core's throughput on a block
+//! of 16 cells, cell by cell through the slave against ensembles in SIMD lanes (UNIT:
+//! single, scalar, avx2, avx512 or all, the default; LYAPUNOV: 0, 1 or 2, default all
+//! three; CELLS: low, En 0.1–0.6 × ω 0.7–0.9, the default; strip, Fig. 5's En 1.2–2.5 at
+//! ω = 0.78; bench, the bench plane's En 0.3–1.6 × b 0–0.12), with the share of the
+//! members' substeps that contact location cut. Prints one line per configuration; it measures and asserts nothing.
 
 use combining_gear::engine::Numerics;
 use combining_gear::ensemble::Ensemble;
@@ -16,24 +19,92 @@ use combining_gear::slave::Slave;
 use std::f64::consts::TAU;
 use std::time::Instant;
 
-/// The block of cells of `--ensemble`: En 0.1–0.6 × ω 0.7–0.9, 4 × 4 (the plane).
-fn cells() -> Vec<(f64, f64)> {
-    (0..16)
-        .map(|i| {
-            let (ix, iy) = (i % 4, i / 4);
-            (0.1 + 0.5 * ix as f64 / 3.0, 0.7 + 0.2 * iy as f64 / 3.0)
-        })
-        .collect()
+/// A block of 16 cells of `--ensemble`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Cells {
+    /// En 0.1–0.6 × ω 0.7–0.9, 4 × 4 (the default).
+    Low,
+    /// Fig. 5's strip: En 1.2–2.5 at ω = 0.78, ξ = 0.01, b = 0.093, m_k = 0.08.
+    Strip,
+    /// The bench plane's ranges: En 0.3–1.6 × b 0–0.12, 4 × 4.
+    Bench,
+}
+
+impl Cells {
+    fn parse(s: &str) -> Option<Self> {
+        match s {
+            "low" => Some(Self::Low),
+            "strip" => Some(Self::Strip),
+            "bench" => Some(Self::Bench),
+            _ => None,
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Self::Low => "En 0.1-0.6 x omega 0.7-0.9",
+            Self::Strip => "En 1.2-2.5 at omega 0.78, xi 0.01, b 0.093, mk 0.08 (Fig. 5's strip)",
+            Self::Bench => "En 0.3-1.6 x b 0-0.12 (the bench plane's ranges)",
+        }
+    }
+
+    /// The mesh frequency whose period is one `step` of the ensembles.
+    fn nominal_omega(self) -> f64 {
+        match self {
+            Self::Low => 0.8,
+            Self::Strip => 0.78,
+            Self::Bench => 1.0,
+        }
+    }
+
+    /// The 16 cells' parameters.
+    fn params(self) -> Vec<GearParameters> {
+        let d = GearParameters::default();
+        (0..16)
+            .map(|i| {
+                let (ix, iy) = (i % 4, i / 4);
+                let (fx, fy) = (ix as f64 / 3.0, iy as f64 / 3.0);
+                match self {
+                    Self::Low => GearParameters {
+                        en: 0.1 + 0.5 * fx,
+                        omega: 0.7 + 0.2 * fy,
+                        ..d
+                    },
+                    Self::Strip => GearParameters {
+                        en: 1.2 + 1.3 * i as f64 / 15.0,
+                        omega: 0.78,
+                        xi: 0.01,
+                        b: 0.093,
+                        mk: 0.08,
+                        ..d
+                    },
+                    Self::Bench => GearParameters {
+                        en: 0.3 + 1.3 * fx,
+                        b: 0.12 * fy,
+                        ..d
+                    },
+                }
+            })
+            .collect()
+    }
 }
 
 /// Cell by cell through the slave, one `do_step` per mesh period: mesh periods/s.
-fn block_single(periods: u32, lyapunov: i32) -> f64 {
+fn block_single(cells: Cells, periods: u32, lyapunov: i32) -> f64 {
     let t0 = Instant::now();
     let mut checksum = 0.0;
-    for (en, omega) in cells() {
+    let list = cells.params();
+    for p in &list {
         let mut s = GearSlave::new();
-        s.set_real(GearVar::En as u32, en);
-        s.set_real(GearVar::Omega as u32, omega);
+        for (var, v) in [
+            (GearVar::En, p.en),
+            (GearVar::Omega, p.omega),
+            (GearVar::Xi, p.xi),
+            (GearVar::B, p.b),
+            (GearVar::Mk, p.mk),
+        ] {
+            s.set_real(var as u32, v);
+        }
         s.set_integer(GearVar::Lyapunov as u32, lyapunov);
         if s.initialize().is_err() {
             continue;
@@ -48,22 +119,17 @@ fn block_single(periods: u32, lyapunov: i32) -> f64 {
     }
     let dt = t0.elapsed().as_secs_f64();
     std::hint::black_box(checksum);
-    16.0 * f64::from(periods) / dt
+    list.len() as f64 * f64::from(periods) / dt
 }
 
-/// The same cells as members of ensembles on `unit`, one `step` per (nominal) mesh period
-/// of ω = 0.8: mesh periods/s over all members.
-fn block_ensemble(periods: u32, lyapunov: i32, unit: Unit) -> f64 {
-    let models: Vec<ReducedGear> = cells()
-        .iter()
-        .map(|&(en, omega)| {
-            let p = GearParameters {
-                en,
-                omega,
-                ..GearParameters::default()
-            };
-            ReducedGear::new(p, Loads::default())
-        })
+/// The same cells as members of ensembles on `unit`, one `step` per nominal mesh period
+/// ([`Cells::nominal_omega`]): (mesh periods/s over all members, located share of the
+/// substeps).
+fn block_ensemble(cells: Cells, periods: u32, lyapunov: i32, unit: Unit) -> (f64, f64) {
+    let models: Vec<ReducedGear> = cells
+        .params()
+        .into_iter()
+        .map(|p| ReducedGear::new(p, Loads::default()))
         .collect();
     let y0: Vec<[f64; NY]> = models
         .iter()
@@ -74,10 +140,10 @@ fn block_ensemble(periods: u32, lyapunov: i32, unit: Unit) -> f64 {
         ..Numerics::default()
     };
     let Ok(ens) = Ensemble::new(&models, &y0, numerics) else {
-        return f64::NAN;
+        return (f64::NAN, f64::NAN);
     };
     let mut ens = ens.with_unit(unit);
-    let h = TAU / (0.8 * models[0].derived.omega_n);
+    let h = TAU / (cells.nominal_omega() * models[0].derived.omega_n);
     let t0 = Instant::now();
     for _ in 0..periods {
         ens.step(h);
@@ -88,12 +154,19 @@ fn block_ensemble(periods: u32, lyapunov: i32, unit: Unit) -> f64 {
         .map(|m| f64::from(periods) * h * m.derived.omega_n * m.params.omega / TAU)
         .sum();
     std::hint::black_box(ens.member(0).engine.z[9]);
-    covered / dt
+    let (located, accepted) = ens.members().iter().fold((0, 0), |(l, a), m| {
+        let s = &m.engine.integrator.stats;
+        (l + s.located_crossings, a + s.accepted_steps)
+    });
+    // A located substep is accepted as two pieces.
+    let share = located as f64 / (accepted - located).max(1) as f64;
+    (covered / dt, share)
 }
 
-fn ensemble_main(periods: u32, which: &str, only: Option<i32>) {
+fn ensemble_main(cells: Cells, periods: u32, which: &str, only: Option<i32>) {
     println!(
-        "one core, 16 cells (En 0.1-0.6 x omega 0.7-0.9), {periods} periods each, steps_per_period = 128, locate_contacts = true; widest unit: {:?}, ensembles by default on: {:?}",
+        "one core, 16 cells ({}), {periods} periods each, steps_per_period = 128, locate_contacts = true; widest unit: {:?}, ensembles by default on: {:?}",
+        cells.describe(),
         Unit::best(),
         Unit::for_ensembles()
     );
@@ -111,15 +184,16 @@ fn ensemble_main(periods: u32, which: &str, only: Option<i32>) {
             continue;
         }
         if which == "all" || which == "single" {
-            let single = block_single(periods, lyapunov);
+            let single = block_single(cells, periods, lyapunov);
             println!("{label}: cell by cell (GearSlave)        {single:>10.0} mesh periods/s");
         }
         for &unit in &units {
-            let rate = block_ensemble(periods, lyapunov, unit);
+            let (rate, share) = block_ensemble(cells, periods, lyapunov, unit);
             println!(
-                "{label}: ensemble, {:<7} ({} lanes)   {rate:>10.0} mesh periods/s",
+                "{label}: ensemble, {:<7} ({} lanes)   {rate:>10.0} mesh periods/s   ({:.2} % of member-substeps located)",
                 format!("{unit:?}"),
-                unit.lanes()
+                unit.lanes(),
+                100.0 * share
             );
         }
     }
@@ -220,7 +294,11 @@ fn main() {
             .nth(pos + 2)
             .unwrap_or_else(|| "all".into());
         let only = std::env::args().nth(pos + 3).and_then(|a| a.parse().ok());
-        ensemble_main(periods, &which, only);
+        let cells = std::env::args()
+            .nth(pos + 4)
+            .and_then(|a| Cells::parse(&a))
+            .unwrap_or(Cells::Low);
+        ensemble_main(cells, periods, &which, only);
         return;
     }
     if let Some(pos) = std::env::args().position(|a| a == "--plane") {
