@@ -34,7 +34,8 @@ pub struct Coeffs<L> {
     pub(crate) b: L,
     pub(crate) stiffness_ratio: [L; 2],
     pub(crate) damping: [L; 2],
-    pub(crate) load_hat: L,
+    /// −load_hat (negated once here: the same bits as negating at each use).
+    pub(crate) neg_load_hat: L,
     pub(crate) torque_gain: L,
     /// (z₃ · torque_gain), for the tangent's forcing in angle excitation.
     pub(crate) z3_torque_gain: L,
@@ -44,7 +45,8 @@ pub struct Coeffs<L> {
     pub(crate) z3: L,
     pub(crate) omega: L,
     pub(crate) s_hat: [L; 2],
-    pub(crate) two_xi_b_omega: [L; 9],
+    /// −2 ξ_b ω of each coordinate (negated once here).
+    pub(crate) neg_two_xi_b_omega: [L; 9],
     pub(crate) omega_sq: [L; 9],
     pub(crate) gain: [L; 9],
     pub(crate) u: [[L; 9]; 2],
@@ -65,7 +67,7 @@ impl Coeffs<f64> {
             b: p.b,
             stiffness_ratio: g.stiffness_ratio,
             damping: g.damping,
-            load_hat: g.load_hat,
+            neg_load_hat: -g.load_hat,
             torque_gain: g.torque_gain,
             z3_torque_gain: z3 * g.torque_gain,
             en: p.en,
@@ -73,7 +75,7 @@ impl Coeffs<f64> {
             z3,
             omega: p.omega,
             s_hat: g.s_hat,
-            two_xi_b_omega: g.two_xi_b_omega,
+            neg_two_xi_b_omega: g.two_xi_b_omega.map(|v| -v),
             omega_sq: g.omega_sq,
             gain: g.gain,
             u: g.u,
@@ -95,7 +97,7 @@ impl<L: Lane> Coeffs<L> {
         put!(
             mk,
             b,
-            load_hat,
+            neg_load_hat,
             torque_gain,
             z3_torque_gain,
             en,
@@ -109,7 +111,7 @@ impl<L: Lane> Coeffs<L> {
             stiffness_ratio,
             damping,
             s_hat,
-            two_xi_b_omega,
+            neg_two_xi_b_omega,
             omega_sq,
             gain,
             direct
@@ -134,7 +136,7 @@ impl<L: Lane> Coeffs<L> {
             b: s(c.b),
             stiffness_ratio: a2(c.stiffness_ratio),
             damping: a2(c.damping),
-            load_hat: s(c.load_hat),
+            neg_load_hat: s(c.neg_load_hat),
             torque_gain: s(c.torque_gain),
             z3_torque_gain: s(c.z3_torque_gain),
             en: s(c.en),
@@ -142,7 +144,7 @@ impl<L: Lane> Coeffs<L> {
             z3: s(c.z3),
             omega: s(c.omega),
             s_hat: a2(c.s_hat),
-            two_xi_b_omega: a9(c.two_xi_b_omega),
+            neg_two_xi_b_omega: a9(c.neg_two_xi_b_omega),
             omega_sq: a9(c.omega_sq),
             gain: a9(c.gain),
             u: c.u.map(a9),
@@ -223,7 +225,8 @@ fn accelerations<L: Lane>(c: &Coeffs<L>, q: &[L], p: [L; 2], forcing: [L; 2], ac
             3..=5 => c.u[1][k] * p[1],
             _ => c.u[0][k] * p[0] + c.u[1][k] * p[1],
         };
-        acc[k] = -c.two_xi_b_omega[k] * q[X_RATE + k] - c.omega_sq[k] * q[X + k] - c.gain[k] * load;
+        acc[k] =
+            c.neg_two_xi_b_omega[k] * q[X_RATE + k] - c.omega_sq[k] * q[X + k] - c.gain[k] * load;
     }
     let mut dot = [L::splat(0.0); 2];
     for n in 0..6 {
@@ -252,7 +255,7 @@ fn oscillator<L: Lane>(
         p[k] = c.stiffness_ratio[k] * modulation[k] * q[D13 + k].dead_zone(c.b)
             + c.damping[k] * q[D13_RATE + k];
     }
-    let theta3_acc = -c.load_hat + c.torque_gain * (p[0] + p[1]);
+    let theta3_acc = c.neg_load_hat + c.torque_gain * (p[0] + p[1]);
     let e = if c.angle {
         let (w, a) = (c.z3 * theta3_rate, c.z3 * theta3_acc);
         [

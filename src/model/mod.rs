@@ -21,5 +21,5 @@ pub use energy::{integral, IntegralSystem};
 pub use parameters::{Derived, Excitation, GearParameters, Loads};
 pub use spur::{SpurGearPair, SpurPair, SpurTangent, SPUR_N, SPUR_NA};
 pub use tangent::{PairSystem, TangentSystem, NA, NQ};
-pub use trig::{sin_cos, wrap_tau};
+pub use trig::{sin_cos, sin_cos_lanes, wrap_tau};
 pub use variational::{GearVariational, SpurVariational, GEAR_NV, SPUR_NV, SPUR_P};

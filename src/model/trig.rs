@@ -19,6 +19,47 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.is_nan() || x.abs() >= 1e5 {
         return x.sin_cos();
     }
+    let (s, c, k) = reduced(x);
+    match (k as i64).rem_euclid(4) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// [`sin_cos`] of each lane: the same operations lane by lane, the quadrant's choice made
+/// without branches so that the lanes map onto vector registers (the library's lanes, NaN
+/// or beyond ±10⁵, one at a time).
+#[inline(always)]
+pub fn sin_cos_lanes<const W: usize>(x: [f64; W]) -> ([f64; W], [f64; W]) {
+    if x.iter()
+        .fold(false, |a, v| a | v.is_nan() | (v.abs() >= 1e5))
+    {
+        let mut out = ([0.0; W], [0.0; W]);
+        for k in 0..W {
+            (out.0[k], out.1[k]) = sin_cos(x[k]);
+        }
+        return out;
+    }
+    const SIGN: u64 = 1 << 63;
+    let (mut sin, mut cos) = ([0.0; W], [0.0; W]);
+    for k in 0..W {
+        let (s, c, q) = reduced(x[k]);
+        // k mod 4 (Euclidean) from the rounded integer's low bits: 1.5·2⁵² + k has k + 2⁵¹
+        // in its fraction field, and 2⁵¹ is a multiple of 4.
+        let q = (q + ROUNDER).to_bits() & 3;
+        let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
+        // Quadrants 2 and 3 negate the sine's choice, 1 and 2 the cosine's.
+        sin[k] = f64::from_bits(a.to_bits() ^ if q & 2 != 0 { SIGN } else { 0 });
+        cos[k] = f64::from_bits(b.to_bits() ^ if (q + 1) & 2 != 0 { SIGN } else { 0 });
+    }
+    (sin, cos)
+}
+
+/// The sine and cosine of `x` reduced by the nearest multiple k of π/2, and k (|x| < 10⁵).
+#[inline(always)]
+fn reduced(x: f64) -> (f64, f64, f64) {
     // Round to the nearest integer by adding and removing 1.5·2⁵², which leaves no
     // fraction bits (exact for |x·2/π| < 2⁵¹; ties go to even, either side is in range).
     // `f64::round` is a library call on baseline x86-64.
@@ -42,12 +83,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                             + r2 * (1.0 / 479_001_600.0
                                 + r2 * (-1.0 / 87_178_291_200.0
                                     + r2 * (1.0 / 20_922_789_888_000.0))))))));
-    match (k as i64).rem_euclid(4) {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    (s, c, k)
 }
 
 /// `x` reduced to [0, 2π). `rem_euclid` alone rounds a tiny negative `x` up to 2π itself
@@ -102,6 +138,39 @@ mod tests {
         assert_eq!(sin_cos(1e7), 1e7_f64.sin_cos());
         assert!(sin_cos(f64::NAN).0.is_nan());
         assert!(sin_cos(f64::INFINITY).1.is_nan());
+    }
+
+    #[test]
+    fn lanes_give_the_bits_of_the_scalar_pair() {
+        let mut xs: Vec<f64> = (-4000..4000).map(|i| i as f64 * 0.013_7).collect();
+        xs.extend([
+            0.0,
+            -0.0,
+            std::f64::consts::FRAC_PI_4,
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
+            99_999.9,
+            -99_999.9,
+            1e5,
+            -3e7,
+            f64::NAN,
+            f64::INFINITY,
+            1e-310,
+        ]);
+        for w in xs.chunks(4) {
+            let mut x = [0.5; 4];
+            x[..w.len()].copy_from_slice(w);
+            let (s, c) = sin_cos_lanes(x);
+            for k in 0..4 {
+                let (s1, c1) = sin_cos(x[k]);
+                assert_eq!(
+                    (s[k].to_bits(), c[k].to_bits()),
+                    (s1.to_bits(), c1.to_bits()),
+                    "{}",
+                    x[k]
+                );
+            }
+        }
     }
 
     #[test]

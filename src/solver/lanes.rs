@@ -177,10 +177,7 @@ impl<const W: usize> Lane for Lanes<W> {
     }
     #[inline(always)]
     fn phase_sin_cos(self) -> (Self, Self) {
-        let (mut s, mut c) = ([0.0; W], [0.0; W]);
-        for k in 0..W {
-            (s[k], c[k]) = crate::model::sin_cos(self.0[k]);
-        }
+        let (s, c) = crate::model::sin_cos_lanes(self.0);
         (Lanes(s), Lanes(c))
     }
 }
