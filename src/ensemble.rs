@@ -680,30 +680,21 @@ fn renormalize_lanes<const W: usize, const M: usize>(
     if !apply.iter().any(|&a| a) {
         return;
     }
-    match method {
-        LyapunovMethod::TwoTrajectory => {
-            let d0 = Lanes::<W>::splat(d0);
-            let mut scale = d0;
-            for k in 0..W {
-                scale.0[k] = d0.0[k] / l.0[k];
-            }
-            for i in 0..p {
-                let (r, v) = (z[i], z[NY + i]);
-                let new = r + (v - r) * scale;
-                for k in 0..W {
-                    z[NY + i].0[k] = if apply[k] { new.0[k] } else { v.0[k] };
-                }
-            }
-        }
-        LyapunovMethod::Variational => {
-            for i in 0..p {
-                let v = z[NY + i];
-                for k in 0..W {
-                    let q = v.0[k] / l.0[k];
-                    z[NY + i].0[k] = if apply[k] { q } else { v.0[k] };
-                }
-            }
-        }
+    // Lane by lane the scalar code's operations; the lanes not applied keep their values.
+    let scale: Lanes<W> = match method {
+        LyapunovMethod::TwoTrajectory => Lanes(std::array::from_fn(|k| d0 / l.0[k])),
+        LyapunovMethod::Variational => l,
+    };
+    let keep: [u64; W] = std::array::from_fn(|k| if apply[k] { 0 } else { u64::MAX });
+    for i in 0..p {
+        let (r, v) = (z[i], z[NY + i]);
+        let new = match method {
+            LyapunovMethod::TwoTrajectory => r + (v - r) * scale,
+            LyapunovMethod::Variational => Lanes(std::array::from_fn(|k| v.0[k] / scale.0[k])),
+        };
+        z[NY + i] = Lanes(std::array::from_fn(|k| {
+            f64::from_bits((new.0[k].to_bits() & !keep[k]) | (v.0[k].to_bits() & keep[k]))
+        }));
     }
 }
 

@@ -5,7 +5,7 @@
 //! `-- --plane N` for the native plane loop (the harness's baseline), or
 //! `-- --ensemble [PERIODS [UNIT [LYAPUNOV [CELLS]]]]` for one core's throughput on a block
 //! of 16 cells, cell by cell through the slave against ensembles in SIMD lanes (UNIT:
-//! single, scalar, avx2, avx512 or all, the default; LYAPUNOV: 0, 1 or 2, default all
+//! single, scalar, avx2, avx2x2 (AVX2, 8 members per group), avx512 or all, the default; LYAPUNOV: 0, 1 or 2, default all
 //! three; CELLS: low, En 0.1–0.6 × ω 0.7–0.9, the default; strip, Fig. 5's En 1.2–2.5 at
 //! ω = 0.78; bench, the bench plane's En 0.3–1.6 × b 0–0.12), with the share of the
 //! members' substeps that contact location cut. Prints one line per configuration; it measures and asserts nothing.
@@ -122,10 +122,11 @@ fn block_single(cells: Cells, periods: u32, lyapunov: i32) -> f64 {
     list.len() as f64 * f64::from(periods) / dt
 }
 
-/// The same cells as members of ensembles on `unit`, one `step` per nominal mesh period
+/// The same cells as members of ensembles on `unit` (with `wide`, AVX2 in groups of 8
+/// members: two registers per value), one `step` per nominal mesh period
 /// ([`Cells::nominal_omega`]): (mesh periods/s over all members, located share of the
 /// substeps).
-fn block_ensemble(cells: Cells, periods: u32, lyapunov: i32, unit: Unit) -> (f64, f64) {
+fn block_ensemble(cells: Cells, periods: u32, lyapunov: i32, unit: Unit, wide: bool) -> (f64, f64) {
     let models: Vec<ReducedGear> = cells
         .params()
         .into_iter()
@@ -146,7 +147,11 @@ fn block_ensemble(cells: Cells, periods: u32, lyapunov: i32, unit: Unit) -> (f64
     let h = TAU / (cells.nominal_omega() * models[0].derived.omega_n);
     let t0 = Instant::now();
     for _ in 0..periods {
-        ens.step(h);
+        if wide {
+            ens.step_lanes::<8>(Unit::Avx2, h);
+        } else {
+            ens.step(h);
+        }
     }
     let dt = t0.elapsed().as_secs_f64();
     let covered: f64 = models
@@ -188,12 +193,18 @@ fn ensemble_main(cells: Cells, periods: u32, which: &str, only: Option<i32>) {
             println!("{label}: cell by cell (GearSlave)        {single:>10.0} mesh periods/s");
         }
         for &unit in &units {
-            let (rate, share) = block_ensemble(cells, periods, lyapunov, unit);
+            let (rate, share) = block_ensemble(cells, periods, lyapunov, unit, false);
             println!(
                 "{label}: ensemble, {:<7} ({} lanes)   {rate:>10.0} mesh periods/s   ({:.2} % of member-substeps located)",
                 format!("{unit:?}"),
                 unit.lanes(),
                 100.0 * share
+            );
+        }
+        if (which == "all" || which == "avx2x2") && Unit::Avx2.available() {
+            let (rate, _) = block_ensemble(cells, periods, lyapunov, Unit::Avx2, true);
+            println!(
+                "{label}: ensemble, Avx2 x 2 (8 members per group) {rate:>10.0} mesh periods/s"
             );
         }
     }
