@@ -613,8 +613,8 @@ fn crossing_lanes<const W: usize, const M: usize>(
         let (above, above1) = (d - *b, d1 - *b);
         let (below, below1) = (d + *b, d1 + *b);
         let (s, t) = (above * above1, below * below1);
-        for k in 0..W {
-            any[k] |= (s.0[k] < 0.0) | (t.0[k] < 0.0);
+        for (a, (s, t)) in any.iter_mut().zip(s.0.iter().zip(t.0.iter())) {
+            *a |= (*s < 0.0) | (*t < 0.0);
         }
     }
     std::array::from_fn(|k| any[k] & active[k])
@@ -622,10 +622,12 @@ fn crossing_lanes<const W: usize, const M: usize>(
 
 /// [`ReducedGear::wrap_phase`] of every lane.
 #[inline(always)]
+#[allow(clippy::manual_range_contains)]
 fn wrap_phase_lanes<const W: usize>(phi: &mut Lanes<W>) {
     let outside = phi
         .0
         .iter()
+        // `&` and `|`, not `contains` (`&&`): no branch per lane, so the fold vectorises.
         .fold(false, |o, &x| o | !((x >= 0.0) & (x < TAU)));
     if outside {
         for x in phi.0.iter_mut() {

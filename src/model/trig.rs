@@ -37,8 +37,8 @@ pub fn sin_cos_lanes<const W: usize>(x: [f64; W]) -> ([f64; W], [f64; W]) {
         .fold(false, |a, v| a | v.is_nan() | (v.abs() >= 1e5))
     {
         let mut out = ([0.0; W], [0.0; W]);
-        for k in 0..W {
-            (out.0[k], out.1[k]) = sin_cos(x[k]);
+        for (k, &v) in x.iter().enumerate() {
+            (out.0[k], out.1[k]) = sin_cos(v);
         }
         return out;
     }
