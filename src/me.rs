@@ -20,6 +20,10 @@ pub trait ModelExchange {
     fn enter_model_exchange(&mut self);
     /// Whether [`ModelExchange::enter_model_exchange`] was called (saved with the state).
     fn is_model_exchange(&self) -> bool;
+    /// Takes the time the importer reports (`fmi2SetTime`) `[s]`. By default nothing: an
+    /// autonomous model (the gear models carry their mesh phase as a state) ignores it; a
+    /// model whose field depends on time (the Motor's set-point ramp) keeps it.
+    fn set_time(&mut self, _time: f64) {}
     /// The continuous states, in the order of the state vector.
     fn continuous_states(&self, x: &mut [f64]);
     /// Checks, without changing anything, that the model can take the state `x`: every

@@ -324,6 +324,31 @@ pub const UNITS: &[Unit] = &[
         rad: -2,
         display: None,
     },
+    // The rates of Model Exchange: torque, angular acceleration, power.
+    Unit {
+        name: "N.m/s",
+        kg: 1,
+        m: 2,
+        s: -3,
+        rad: 0,
+        display: None,
+    },
+    Unit {
+        name: "rad/s2",
+        kg: 0,
+        m: 0,
+        s: -2,
+        rad: 1,
+        display: None,
+    },
+    Unit {
+        name: "W",
+        kg: 1,
+        m: 2,
+        s: -3,
+        rad: 0,
+        display: None,
+    },
 ];
 
 /// The recorder of a model that records nothing: `recorder |_s| NoRecorder, @ 1001, names

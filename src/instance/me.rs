@@ -91,8 +91,9 @@ impl Instance {
         Ok((false, false))
     }
 
-    /// `fmi2SetTime` `[s]`: the models are autonomous (the mesh phase is a state), so the
-    /// time only keeps the clock the importer reports.
+    /// `fmi2SetTime` `[s]`: the gear models are autonomous (the mesh phase is a state) and
+    /// only the clock is kept; a model whose field depends on time takes it too
+    /// ([`ModelExchange::set_time`]).
     pub fn set_time(&mut self, time: f64) -> FmuResult<()> {
         if !time.is_finite() {
             return Err(FmuError::Argument(format!(
@@ -100,6 +101,9 @@ impl Instance {
             )));
         }
         self.time = time;
+        if let Some(m) = self.slave.model_exchange_mut() {
+            m.set_time(time);
+        }
         Ok(())
     }
 

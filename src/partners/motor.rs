@@ -23,14 +23,21 @@
 //! there too, so a drive started at its balanced torque with w = w_start starts in
 //! equilibrium. Within a communication step the input is held and the two states are
 //! integrated with the classical Runge–Kutta method in equal substeps of at most T_lag/8.
+//!
+//! Model Exchange: the state vector is (I, T) with the derivatives (I′, T′) above, at the
+//! time the importer sets. No event indicators: the field is continuous in the state and
+//! the time except where the anti-wind-up hold switches I′ between Ki e and 0 (u crossing
+//! ±T_max), a jump of one rate that an adaptive solver passes by shortening its step
+//! (the torque T stays continuous and the hold is only a guard against wind-up); the kinks
+//! of the clip and of the ramp's corners are continuous.
 #![forbid(unsafe_code)]
 
 use super::{rk4, substeps};
 use crate::model_table;
 use crate::slave::{Slave, SlaveError};
 use crate::variables::{
-    real_input, real_output, real_param, Bound, ModelInfo, NoRecorder, Range, Variability::Fixed,
-    Variable, NO_RECORDER_NAMES,
+    derivative, real_input, real_output, real_param, Bound, ModelInfo, NoRecorder, Range,
+    Variability::Fixed, Variable, NO_RECORDER_NAMES,
 };
 
 const SPEED: Range = Range::closed(-1e6, 1e6);
@@ -68,6 +75,15 @@ model_table! {
         I = real_output("I", None, Some("N.m"), "Integral part of the PI controller"),
             get |s| s.y[0];
     }
+    // Model Exchange: the derivatives of the states (the state vector is I, T).
+    @ 40 {
+        DerI = derivative("der(I)", MotorVar::I as u32, Some("N.m/s"), "Time derivative of I (Ki e, or 0 while the anti-wind-up hold is on)"),
+            get |s| s.rates(s.t, &s.y)[0];
+        DerT = derivative("der(T)", MotorVar::T as u32, Some("N.m/s"), "Time derivative of T, (clip(u, -T_max, T_max) - T)/T_lag"),
+            get |s| s.rates(s.t, &s.y)[1];
+    }
+    // Whether the instance is one of Model Exchange (saved, so a restored state keeps it).
+    state |s| s.model_exchange;
     state |s| s.t;
     state |s| s.y[0];
     state |s| s.y[1];
@@ -107,6 +123,7 @@ pub struct MotorSlave {
     /// State: the integral part I and the torque T `[N·m]`.
     y: [f64; 2],
     initialized: bool,
+    model_exchange: bool,
 }
 
 impl Default for MotorSlave {
@@ -133,6 +150,7 @@ impl MotorSlave {
             t: 0.0,
             y: [0.0; 2],
             initialized: false,
+            model_exchange: false,
         };
         MotorVar::apply_starts(&mut s);
         s.start_state();
@@ -234,6 +252,91 @@ impl Slave for MotorSlave {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn model_exchange(&self) -> Option<&dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+
+    fn model_exchange_mut(&mut self) -> Option<&mut dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+}
+
+/// Motor in Model Exchange: state `[I, T]` `[N·m]`, no event indicators (see the module
+/// documentation), the time from the importer.
+impl crate::me::ModelExchange for MotorSlave {
+    fn enter_model_exchange(&mut self) {
+        self.model_exchange = true;
+    }
+
+    fn is_model_exchange(&self) -> bool {
+        self.model_exchange
+    }
+
+    fn set_time(&mut self, time: f64) {
+        self.t = time;
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.y);
+    }
+
+    fn check_continuous_states(&self, x: &[f64]) -> Result<(), String> {
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = MOTOR_INFO.states().nth(i).map_or("?", |(s, _)| s.name);
+            return Err(format!("x[{i}] ({name}) = {} is not finite", x[i]));
+        }
+        let mut s = self.clone();
+        s.y.copy_from_slice(x);
+        s.check_outputs()
+            .map_err(|e| format!("with this state {e} would not be a finite number"))
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        self.y.copy_from_slice(x);
+    }
+
+    fn derivatives(&self, dx: &mut [f64]) {
+        dx.copy_from_slice(&self.rates(self.t, &self.y));
+    }
+
+    fn event_indicators(&self, _z: &mut [f64]) {}
+
+    /// The torque limit for both (I and T are torques of the order of T_max).
+    fn nominals(&self, x: &mut [f64]) {
+        x.fill(self.t_max);
+    }
+
+    /// The Jacobian of (I′, T′) in (I, T) and the input w, on the branch the current state
+    /// is on: I′ = Ki e off the hold (0 on it), T′ = (u − T)/T_lag inside the limit
+    /// (|u| ≤ T_max, the inside slope at the limit itself) and −T/T_lag beyond it.
+    fn directional_derivative(&self, dx: &[f64], du: &[(u32, f64)], out: &mut [f64]) {
+        let dw: f64 = du
+            .iter()
+            .filter(|(vr, _)| *vr == MotorVar::W as u32)
+            .map(|(_, d)| d)
+            .sum();
+        let e = self.set_point(self.t) - self.w;
+        let u = self.kp * e + self.y[0];
+        let limit = self.t_max;
+        let winding_up = (u > limit && e > 0.0) || (u < -limit && e < 0.0);
+        let de = -dw;
+        out[0] = if winding_up { 0.0 } else { self.ki * de };
+        let d_clip = if u.abs() <= limit {
+            self.kp * de + dx[0]
+        } else {
+            0.0
+        };
+        out[1] = (d_clip - dx[1]) / self.t_lag;
+    }
+
+    fn jacobian_inputs(&self) -> &'static [u32] {
+        &[MotorVar::W as u32]
+    }
+
+    fn check_model_exchange(&self) -> Result<(), String> {
+        Ok(())
     }
 }
 

@@ -19,14 +19,18 @@
 //! With end b held (w_b = 0) it is the clamped shaft: natural frequency √(k/J_a), damping
 //! ratio d/(2√(k J_a)) (the calculated parameters). Substeps of the classical Runge–Kutta
 //! method of at most 0.1/(√(k/J_a) + d/J_a) seconds, at least 60 per period.
+//!
+//! Model Exchange: the state vector is (w_a, φ, θ_a, E_d, W_a, W_b), the six integrated in
+//! Co-Simulation, with the rates above; the field is smooth (polynomial) in the states and
+//! inputs, so there are no event indicators.
 #![forbid(unsafe_code)]
 
 use super::{rk4, substeps};
 use crate::model_table;
 use crate::slave::{Slave, SlaveError};
 use crate::variables::{
-    calc_param, real_input, real_output, real_param, Bound, ModelInfo, NoRecorder, Range,
-    Variability::Fixed, Variable, NO_RECORDER_NAMES,
+    calc_param, derivative, real_input, real_output, real_param, Bound, ModelInfo, NoRecorder,
+    Range, Variability::Fixed, Variable, NO_RECORDER_NAMES,
 };
 
 const W_A: usize = 0;
@@ -85,6 +89,23 @@ model_table! {
         DampingRatio = calc_param("damping_ratio", None, Fixed, "Damping ratio of the clamped shaft, d/(2 sqrt(k J_a))"),
             get |s| s.d / (2.0 * (s.k * s.j_a).sqrt());
     }
+    // Model Exchange: the derivatives of the states, in the order of the state vector.
+    @ 50 {
+        DerWA = derivative("der(w_a)", ShaftVar::WA as u32, Some("rad/s2"), "Time derivative of w_a, (T_a - T_b)/J_a"),
+            get |s| s.rates(&s.y)[W_A];
+        DerPhi = derivative("der(phi)", ShaftVar::Phi as u32, Some("rad/s"), "Time derivative of phi, w_a - w_b"),
+            get |s| s.rates(&s.y)[PHI];
+        DerThetaA = derivative("der(theta_a)", ShaftVar::ThetaA as u32, Some("rad/s"), "Time derivative of theta_a, w_a"),
+            get |s| s.rates(&s.y)[THETA_A];
+        DerDissipatedEnergy = derivative("der(dissipated_energy)", ShaftVar::DissipatedEnergy as u32, Some("W"), "Time derivative of dissipated_energy, d (w_a - w_b)^2"),
+            get |s| s.rates(&s.y)[DISSIPATED];
+        DerWorkA = derivative("der(work_a)", ShaftVar::WorkA as u32, Some("W"), "Time derivative of work_a, T_a w_a"),
+            get |s| s.rates(&s.y)[WORK_A];
+        DerWorkB = derivative("der(work_b)", ShaftVar::WorkB as u32, Some("W"), "Time derivative of work_b, T_b w_b"),
+            get |s| s.rates(&s.y)[WORK_B];
+    }
+    // Whether the instance is one of Model Exchange (saved, so a restored state keeps it).
+    state |s| s.model_exchange;
     state |s| s.y[W_A];
     state |s| s.y[PHI];
     state |s| s.y[THETA_A];
@@ -120,6 +141,7 @@ pub struct ShaftSlave {
     /// State: w_a, φ, θ_a, E_d, W_a, W_b.
     y: [f64; 6],
     initialized: bool,
+    model_exchange: bool,
 }
 
 impl Default for ShaftSlave {
@@ -140,6 +162,7 @@ impl ShaftSlave {
             start: [0.0; 2],
             y: [0.0; 6],
             initialized: false,
+            model_exchange: false,
         };
         ShaftVar::apply_starts(&mut s);
         s.start_state();
@@ -226,6 +249,90 @@ impl Slave for ShaftSlave {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn model_exchange(&self) -> Option<&dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+
+    fn model_exchange_mut(&mut self) -> Option<&mut dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+}
+
+/// Shaft in Model Exchange: state `[w_a, φ, θ_a, E_d, W_a, W_b]`, no event indicators.
+impl crate::me::ModelExchange for ShaftSlave {
+    fn enter_model_exchange(&mut self) {
+        self.model_exchange = true;
+    }
+
+    fn is_model_exchange(&self) -> bool {
+        self.model_exchange
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.y);
+    }
+
+    fn check_continuous_states(&self, x: &[f64]) -> Result<(), String> {
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = SHAFT_INFO.states().nth(i).map_or("?", |(s, _)| s.name);
+            return Err(format!("x[{i}] ({name}) = {} is not finite", x[i]));
+        }
+        let mut s = self.clone();
+        s.y.copy_from_slice(x);
+        s.check_outputs()
+            .map_err(|e| format!("with this state {e} would not be a finite number"))
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        self.y.copy_from_slice(x);
+    }
+
+    fn derivatives(&self, dx: &mut [f64]) {
+        dx.copy_from_slice(&self.rates(&self.y));
+    }
+
+    fn event_indicators(&self, _z: &mut [f64]) {}
+
+    /// The start speed for w_a and θ_a (at least 1 rad/s, rad), 0.1 rad for φ, and the
+    /// kinetic energy at that speed for the energies (at least 1 J).
+    fn nominals(&self, x: &mut [f64]) {
+        let w = self.start[0].abs().max(1.0);
+        let e = (0.5 * self.j_a * w * w).max(1.0);
+        x.copy_from_slice(&[w, 0.1, w, e, e, e]);
+    }
+
+    /// The exact Jacobian of the polynomial field in the states and the inputs T_a, w_b.
+    fn directional_derivative(&self, dx: &[f64], du: &[(u32, f64)], out: &mut [f64]) {
+        let input = |v: ShaftVar| -> f64 {
+            du.iter()
+                .filter(|(vr, _)| *vr == v as u32)
+                .map(|(_, d)| d)
+                .sum()
+        };
+        let (dta, dwb) = (input(ShaftVar::TA), input(ShaftVar::WB));
+        let y = &self.y;
+        let slip = y[W_A] - self.w_b;
+        let tb = self.torque(y);
+        let dslip = dx[W_A] - dwb;
+        let dtb = self.k * dx[PHI] + self.d * dslip;
+        out.copy_from_slice(&[
+            (dta - dtb) / self.j_a,
+            dslip,
+            dx[W_A],
+            2.0 * self.d * slip * dslip,
+            dta * y[W_A] + self.t_a * dx[W_A],
+            dtb * self.w_b + tb * dwb,
+        ]);
+    }
+
+    fn jacobian_inputs(&self) -> &'static [u32] {
+        &[ShaftVar::TA as u32, ShaftVar::WB as u32]
+    }
+
+    fn check_model_exchange(&self) -> Result<(), String> {
+        Ok(())
     }
 }
 
