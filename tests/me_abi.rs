@@ -1004,3 +1004,291 @@ fn directional_derivative_refusals_name_the_argument_and_change_nothing() {
         dd_call(&[ders[0]], &[xs[0]], &[1.0]),
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// The drivetrain partners Motor and Shaft
+// ---------------------------------------------------------------------------------------
+
+use combining_gear::partners::motor::{MotorVar, MOTOR_INFO};
+use combining_gear::partners::shaft::{ShaftVar, SHAFT_INFO};
+use combining_gear::variables::ModelInfo;
+
+/// A partner instance of Model Exchange (`me`) or Co-Simulation with the Real `settings`
+/// set before initialization, initialized (and in Continuous-Time Mode for `me`).
+fn partner(info: &ModelInfo, me: bool, settings: &[(u32, f64)]) -> Fmu {
+    let mut a = me_args(info.identifier, &info.guid());
+    if !me {
+        a.fmu_type = fmi2CoSimulation;
+    }
+    let f = Fmu::with_args(&a);
+    f.to_init(None);
+    for &(vr, x) in settings {
+        assert_eq!(f.set_real(&[vr], &[x]), OK, "vr {vr}");
+    }
+    assert_eq!(f.exit_init(), OK);
+    if me {
+        assert_eq!(new_discrete_states(&f).0, OK);
+        assert_eq!(enter_continuous(&f), OK);
+    }
+    f
+}
+
+/// The importer's classical RK4 on `fmi2GetDerivatives` (with `fmi2SetTime`) over `n`
+/// steps of `h` from time `t0`.
+fn importer_rk4(f: &Fmu, nx: usize, t0: f64, h: f64, n: usize) {
+    let rate = |t: f64, x: &[f64]| -> Vec<f64> {
+        assert_eq!(set_time(f, t), OK);
+        assert_eq!(set_states(f, x), OK);
+        vector(f, fmi2GetDerivatives, nx).expect("derivatives")
+    };
+    let mut x = vector(f, fmi2GetContinuousStates, nx).expect("states");
+    for k in 0..n {
+        let t = t0 + k as f64 * h;
+        let at =
+            |k: &[f64], c: f64| -> Vec<f64> { x.iter().zip(k).map(|(x, k)| x + c * k).collect() };
+        let k1 = rate(t, &x);
+        let k2 = rate(t + h / 2.0, &at(&k1, h / 2.0));
+        let k3 = rate(t + h / 2.0, &at(&k2, h / 2.0));
+        let k4 = rate(t + h, &at(&k3, h));
+        x = (0..nx)
+            .map(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+            .collect();
+    }
+    assert_eq!(set_time(f, t0 + n as f64 * h), OK);
+    assert_eq!(set_states(f, &x), OK);
+    assert_eq!(completed(f).0, OK);
+}
+
+/// The motor away from equilibrium: w below the set-point on the ramp, the torque unsettled.
+fn motor_settings() -> Vec<(u32, f64)> {
+    vec![
+        (MotorVar::W as u32, 1000.0),
+        (MotorVar::T as u32, 300.0),
+        (MotorVar::TRampStart as u32, 0.0),
+    ]
+}
+
+fn shaft_settings() -> Vec<(u32, f64)> {
+    vec![(ShaftVar::TA as u32, 500.0), (ShaftVar::WB as u32, 1000.0)]
+}
+
+#[test]
+fn partners_in_model_exchange_integrate_what_cosimulation_steps() {
+    // The importer's RK4 at the substep of the FMU's own RK4 repeats its arithmetic: the
+    // same numbers up to the rounding of the different call path.
+    // (Motor: 4 substeps of T_lag/8 per 1 ms; Shaft: 2 per 0.1 ms at ωn + d/J_a = 1564 1/s.)
+    for (info, settings, nx, (h, per), outputs) in [
+        (
+            &MOTOR_INFO,
+            motor_settings(),
+            2,
+            (1e-3, 4),
+            vec![
+                MotorVar::I as u32,
+                MotorVar::T as u32,
+                MotorVar::WRef as u32,
+            ],
+        ),
+        (
+            &SHAFT_INFO,
+            shaft_settings(),
+            6,
+            (1e-4, 2),
+            (20..=28).collect::<Vec<u32>>(),
+        ),
+    ] {
+        let names: Vec<&str> = info.states().map(|(s, _)| s.name).collect();
+        assert_eq!(names.len(), nx, "{names:?}");
+        let me = partner(info, true, &settings);
+        let cs = partner(info, false, &settings);
+        let mut worst: f64 = 0.0;
+        for k in 0..50 {
+            assert_eq!(cs.step(h), OK);
+            importer_rk4(&me, nx, k as f64 * h, h / per as f64, per);
+            let (a, b) = (
+                me.get_real(&outputs).expect("me"),
+                cs.get_real(&outputs).expect("cs"),
+            );
+            for (x, y) in a.iter().zip(&b) {
+                worst = worst.max((x - y).abs() / y.abs().max(1.0));
+            }
+        }
+        println!(
+            "{}: largest relative |ME - CS| over 50 steps = {worst:.1e}",
+            info.identifier
+        );
+        assert!(worst < 1e-12, "{}: {worst:e}", info.identifier);
+    }
+}
+
+#[test]
+fn partner_derivatives_are_their_equations() {
+    let f = partner(&MOTOR_INFO, true, &motor_settings());
+    assert_eq!(set_time(&f, 1.0), OK);
+    assert_eq!(set_states(&f, &[350.0, 320.0]), OK);
+    let w_ref = 1088.68 + (1507.40 - 1088.68) * 1.0 / 2.05;
+    let e = w_ref - 1000.0;
+    let dx = vector(&f, fmi2GetDerivatives, 2).expect("derivatives");
+    assert!((dx[0] - 40.0 * e).abs() < 1e-9, "{dx:?}");
+    assert!(
+        (dx[1] - (2.0 * e + 350.0 - 320.0) / 2e-3).abs() < 1e-6,
+        "{dx:?}"
+    );
+    assert_eq!(
+        f.get_real(&[MotorVar::WRef as u32]).expect("w_ref")[0],
+        w_ref
+    );
+    assert_eq!(
+        f.get_real(&[MotorVar::DerI as u32, MotorVar::DerT as u32])
+            .expect("der"),
+        dx
+    );
+    // Beyond the limit and driving further: the hold (I' = 0) and the clip.
+    assert_eq!(set_states(&f, &[2000.0, 320.0]), OK);
+    let dx = vector(&f, fmi2GetDerivatives, 2).expect("derivatives");
+    assert_eq!(dx, vec![0.0, (1000.0 - 320.0) / 2e-3]);
+    assert_eq!(vector(&f, fmi2GetEventIndicators, 0), Ok(vec![]));
+
+    let f = partner(&SHAFT_INFO, true, &shaft_settings());
+    let x = [1010.0, 0.03, 2.0, 5.0, 7.0, 9.0];
+    assert_eq!(set_states(&f, &x), OK);
+    let dx = vector(&f, fmi2GetDerivatives, 6).expect("derivatives");
+    let (k, d, j) = (2e4, 1.5, 0.01);
+    let slip = x[0] - 1000.0;
+    let tb = k * x[1] + d * slip;
+    let want = [
+        (500.0 - tb) / j,
+        slip,
+        x[0],
+        d * slip * slip,
+        500.0 * x[0],
+        tb * 1000.0,
+    ];
+    for i in 0..6 {
+        assert!(
+            (dx[i] - want[i]).abs() <= 1e-12 * want[i].abs(),
+            "{i}: {dx:?} vs {want:?}"
+        );
+    }
+    let names: Vec<&str> = SHAFT_INFO.states().map(|(s, _)| s.name).collect();
+    assert_eq!(
+        names,
+        [
+            "w_a",
+            "phi",
+            "theta_a",
+            "dissipated_energy",
+            "work_a",
+            "work_b"
+        ]
+    );
+}
+
+/// Central difference quotients of the derivatives by the Real input `vr` at `u0`.
+fn input_column(f: &Fmu, vr: u32, u0: f64, nx: usize, h: f64) -> Vec<f64> {
+    assert_eq!(f.set_real(&[vr], &[u0 + h]), OK);
+    let fp = vector(f, fmi2GetDerivatives, nx).expect("derivatives");
+    assert_eq!(f.set_real(&[vr], &[u0 - h]), OK);
+    let fm = vector(f, fmi2GetDerivatives, nx).expect("derivatives");
+    assert_eq!(f.set_real(&[vr], &[u0]), OK);
+    (0..nx).map(|i| (fp[i] - fm[i]) / (2.0 * h)).collect()
+}
+
+#[test]
+fn partner_directional_derivatives_match_difference_quotients() {
+    // Motor: inside the limit, on the hold, and clipped without the hold.
+    let f = partner(&MOTOR_INFO, true, &motor_settings());
+    let ders = [MotorVar::DerI as u32, MotorVar::DerT as u32];
+    let mut worst: f64 = 0.0;
+    for x in [[350.0, 320.0], [2000.0, 320.0], [-3000.0, 320.0]] {
+        assert_eq!(set_states(&f, &x), OK);
+        let (a, d) = jacobians(&f, &MOTOR_INFO);
+        worst = worst.max(largest_difference(&a, &d, 1.0 / 2e-3));
+        let dw = directional(&f, &ders, &[MotorVar::W as u32], &[1.0]).expect("by w");
+        let q = input_column(&f, MotorVar::W as u32, 1000.0, 2, 1e-3);
+        worst = worst.max(largest_difference(&[dw], &[q], 2.0 / 2e-3));
+    }
+    println!("Motor: largest |J - central difference| / (Kp/T_lag) = {worst:.1e}");
+    // The field is piecewise linear: the quotients are exact but for their rounding,
+    // about 1e-16 |x'| / 1e-6 (measured 6.9e-8); a wrong branch would be off by O(1).
+    assert!(worst < 1e-6, "{worst:e}");
+
+    // Shaft: the polynomial field, states and both inputs.
+    let f = partner(&SHAFT_INFO, true, &shaft_settings());
+    assert_eq!(set_states(&f, &[1010.0, 0.03, 2.0, 5.0, 7.0, 9.0]), OK);
+    let ders: Vec<u32> = SHAFT_INFO.states().map(|(_, d)| d.vr).collect();
+    let (a, d) = jacobians(&f, &SHAFT_INFO);
+    let mut worst = largest_difference(&a, &d, 2e6);
+    for (vr, u0) in [(ShaftVar::TA as u32, 500.0), (ShaftVar::WB as u32, 1000.0)] {
+        let dd = directional(&f, &ders, &[vr], &[1.0]).expect("by an input");
+        let q = input_column(&f, vr, u0, 6, 1e-3);
+        worst = worst.max(largest_difference(&[dd], &[q], 2e6));
+    }
+    println!("Shaft: largest |J - central difference| / 2e6 = {worst:.1e}");
+    assert!(worst < 1e-9, "{worst:e}");
+}
+
+#[test]
+fn partner_call_sequences_and_refusals() {
+    for (info, settings, nx) in [
+        (&MOTOR_INFO, motor_settings(), 2),
+        (&SHAFT_INFO, shaft_settings(), 6),
+    ] {
+        let id = info.identifier;
+        let f = partner(info, true, &settings);
+        let x0 = vector(&f, fmi2GetContinuousStates, nx).expect("states");
+        // Co-Simulation's step on a Model Exchange instance: illegal.
+        assert_eq!(f.do_step(0.0, 1e-3), ERROR, "{id}");
+        // Wrong count, non-finite state, non-finite time: refused, nothing changed.
+        let f = partner(info, true, &settings);
+        assert_eq!(
+            vector(&f, fmi2GetContinuousStates, nx + 1),
+            Err(ERROR),
+            "{id}"
+        );
+        assert!(
+            f.logged(&[&format!("{id} has {nx}")]),
+            "{id}: {:#?}",
+            f.log()
+        );
+        let mut bad = x0.clone();
+        bad[nx - 1] = f64::NAN;
+        assert_eq!(set_states(&f, &bad), ERROR, "{id}");
+        assert!(
+            f.logged(&["is not finite", "nothing was changed"]),
+            "{:#?}",
+            f.log()
+        );
+        assert_eq!(vector(&f, fmi2GetContinuousStates, nx).expect("states"), x0);
+        let mut huge = x0.clone();
+        // Motor: T' = (clip(u) − T)/T_lag overflows; Shaft: the energy ½ J_a w_a² does.
+        huge[if nx == 2 { 1 } else { 0 }] = 1e308;
+        assert_eq!(set_states(&f, &huge), ERROR, "{id}: an output overflows");
+        assert_eq!(vector(&f, fmi2GetContinuousStates, nx).expect("states"), x0);
+        assert_ne!(set_time(&f, f64::INFINITY), OK, "{id}");
+        // A fixed parameter after initialization: refused as in Co-Simulation.
+        assert_ne!(f.set_real(&[1], &[0.5]), OK, "{id}");
+        // Set states only in Continuous-Time Mode.
+        assert_eq!(enter_event_mode(&f), OK);
+        assert_eq!(set_states(&f, &x0), ERROR, "{id}: in Event Mode");
+        assert_eq!(enter_continuous(&f), OK);
+        // A saved state restores the continuous states (and the time of the motor).
+        let mut x1 = x0.clone();
+        x1[0] += 1.0;
+        assert_eq!(set_time(&f, 0.5), OK);
+        assert_eq!(set_states(&f, &x1), OK);
+        let dx1 = vector(&f, fmi2GetDerivatives, nx).expect("derivatives");
+        let saved = f.get_state();
+        assert_eq!(set_time(&f, 0.7), OK);
+        assert_eq!(set_states(&f, &x0), OK);
+        assert_eq!(f.set_state(saved), OK);
+        assert_eq!(vector(&f, fmi2GetContinuousStates, nx).expect("states"), x1);
+        assert_eq!(
+            vector(&f, fmi2GetDerivatives, nx).expect("derivatives"),
+            dx1,
+            "{id}"
+        );
+        assert_eq!(f.terminate(), OK);
+        assert_eq!(set_states(&f, &x0), ERROR, "{id}: after termination");
+    }
+}
