@@ -167,3 +167,41 @@ def test_c_driver_runs_the_packaged_binary_outside_python(fmus, driver, model, t
     print(r.stdout)
     assert r.returncode == 0, r.stderr
     assert f"partner driver: {model}, 3 cycles" in r.stdout
+
+
+# Model Exchange: fmpy's CVode (rtol 1e-10) against the FMU's own RK4 of Co-Simulation, with
+# constant inputs, on the output grid. (Motor: W, T0 off equilibrium on the ramp; Shaft: driven
+# at end a with end b turning.)
+ME_CASES = {
+    "Motor": ({"w": 1000.0, "T": 300.0, "t_ramp_start": 0.0}, 0.1, 1e-3, ("I", "T", "w_ref")),
+    "Shaft": ({"T_a": 500.0, "w_b": 1000.0}, 0.01, 1e-4,
+              ("w_a", "phi", "theta_a", "dissipated_energy", "work_a", "work_b", "T_b")),
+}
+
+
+@pytest.mark.parametrize("model", sorted(ME_CASES))
+def test_model_exchange_with_cvode_agrees_with_the_cosimulation_rk4(fmus, model):
+    from fmpy import simulate_fmu
+    settings, stop, interval, names = ME_CASES[model]
+    runs = {kind: simulate_fmu(str(fmus[model]), fmi_type=kind, start_values=settings,
+                               stop_time=stop, output_interval=interval, relative_tolerance=1e-10,
+                               output=list(names))
+            for kind in ("ModelExchange", "CoSimulation")}
+    me, cs = runs["ModelExchange"], runs["CoSimulation"]
+    grid = cs["time"]
+    worst = 0.0
+    for n in names:
+        at = np.interp(grid, me["time"], me[n])
+        scale = max(np.max(np.abs(cs[n])), 1.0)
+        worst = max(worst, float(np.max(np.abs(at - cs[n])) / scale))
+    print(f"{model}: largest |ME (CVode) - CS (RK4)| / max|CS| = {worst:.1e}")
+    # Measured: Motor 1.6e-7 (T), Shaft 1.0e-6 (T_b), the same with rtol 1e-12: the
+    # truncation error of the Co-Simulation RK4 (substeps of T_lag/8; of 1/89 of a shaft period), not CVode's.
+    assert worst < 5e-6, f"{model}: {worst:e}"
+    md = read_model_description(str(fmus[model]))
+    assert md.modelExchange is not None and md.modelExchange.providesDirectionalDerivative
+
+
+def test_load_is_co_simulation_only(fmus):
+    # No state: its torque is a function of its input, offered through Co-Simulation.
+    assert read_model_description(str(fmus["Load"])).modelExchange is None
