@@ -112,7 +112,7 @@ def test_every_partner_fmu_carries_its_own_document(partner):
 def test_every_partner_variable_is_documented_and_in_its_index(partner):
     name, path, document = partner
     text = document.read_text(encoding="utf-8")
-    documented = set(re.findall(r"`([A-Za-z_][A-Za-z0-9_]*)`", text))
+    documented = set(re.findall(r"`([A-Za-z_][A-Za-z0-9_]*|der\([A-Za-z0-9_]+\))`", text))
     md = read_model_description(str(path))
     assert md.modelName == name
     names = [v.name for v in md.modelVariables]
