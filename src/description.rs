@@ -143,7 +143,12 @@ pub fn committed_path(info: &ModelInfo) -> String {
 /// the serialiser fails.
 pub fn render(info: &ModelInfo) -> Result<String, DescriptionError> {
     let doc = Document::build(info)?;
+    write_document(&doc)
+}
 
+/// `doc` as a complete `modelDescription.xml` (of FMI 2.0 or 3.0): the XML declaration, the
+/// "generated" comment, the root `fmiModelDescription` indented by two spaces, a final newline.
+pub(crate) fn write_document<D: Serialize>(doc: &D) -> Result<String, DescriptionError> {
     let mut head = quick_xml::Writer::new(Vec::new());
     head.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
     head.write_event(Event::Text(BytesText::new("\n")))?;
