@@ -81,6 +81,7 @@ impl Default for Integrator {
 }
 
 /// Cubic Hermite interpolant of a scalar on a step of length `h`, at fraction `theta`.
+#[cfg(test)]
 fn hermite(theta: f64, h: f64, s0: f64, r0: f64, s1: f64, r1: f64) -> f64 {
     let t2 = theta * theta;
     let t3 = t2 * theta;
@@ -91,38 +92,40 @@ fn hermite(theta: f64, h: f64, s0: f64, r0: f64, s1: f64, r1: f64) -> f64 {
 }
 
 /// Root of the Hermite interpolant in (0, 1), bracketed by `s0` and `s1` of opposite
-/// signs (Illinois variant of regula falsi).
+/// signs: Newton's method on the cubic from the secant's point, kept inside the bracket
+/// (a step leaving it bisects instead), to a step below 10⁻¹⁵ of the substep. Three or four
+/// iterations where the Illinois variant of regula falsi took about twenty.
 fn hermite_root(h: f64, s0: f64, r0: f64, s1: f64, r1: f64) -> f64 {
+    // The interpolant in powers of θ: s0 + c1 θ + c2 θ² + c3 θ³.
+    let (hr0, hr1) = (h * r0, h * r1);
+    let c1 = hr0;
+    let c2 = 3.0 * (s1 - s0) - 2.0 * hr0 - hr1;
+    let c3 = 2.0 * (s0 - s1) + hr0 + hr1;
     let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
-    let (mut flo, mut fhi) = (s0, s1);
-    let mut side = 0i8;
-    for _ in 0..100 {
-        let mut x = (lo * fhi - hi * flo) / (fhi - flo);
-        if !(x > lo && x < hi) {
-            x = 0.5 * (lo + hi);
-        }
-        let fx = hermite(x, h, s0, r0, s1, r1);
+    let below = s0 < 0.0;
+    let mut x = s0 / (s0 - s1);
+    if !(x > lo && x < hi) {
+        x = 0.5;
+    }
+    for _ in 0..60 {
+        let fx = s0 + x * (c1 + x * (c2 + x * c3));
         if fx == 0.0 {
             return x;
         }
-        if (fx > 0.0) == (flo > 0.0) {
+        if (fx < 0.0) == below {
             lo = x;
-            flo = fx;
-            if side == -1 {
-                fhi *= 0.5;
-            }
-            side = -1;
         } else {
             hi = x;
-            fhi = fx;
-            if side == 1 {
-                flo *= 0.5;
-            }
-            side = 1;
         }
-        if hi - lo < 1e-15 {
-            break;
+        let slope = c1 + x * (2.0 * c2 + x * (3.0 * c3));
+        let mut next = x - fx / slope;
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
         }
+        if (next - x).abs() < 1e-15 || hi - lo < 1e-15 {
+            return next;
+        }
+        x = next;
     }
     0.5 * (lo + hi)
 }
@@ -598,5 +601,50 @@ mod tests {
         // s(θ) = θ² − 0.5 with h = 2: s(t) = (t/2)² − 0.5 → rates 0 and 1.
         let th = hermite_root(2.0, -0.5, 0.0, 0.5, 1.0);
         assert!((th - 0.5_f64.sqrt()).abs() < 1e-14, "{th}");
+    }
+
+    #[test]
+    fn hermite_root_agrees_with_bisection_on_many_cubics() {
+        // Pseudo-random brackets (s0, s1 of opposite signs, any rates); where the cubic
+        // has one root in (0, 1) the result is bisection's to 1e-14, and always a root of
+        // the interpolant inside the bracket.
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut single = 0;
+        for _ in 0..20_000 {
+            let h = 10f64.powf(3.0 * next());
+            let (s0, s1) = (next() * 1e-3, next() * 1e-3);
+            if s0 * s1 >= 0.0 {
+                continue;
+            }
+            let (r0, r1) = (next() * 1e-3 / h, next() * 1e-3 / h);
+            let th = hermite_root(h, s0, r0, s1, r1);
+            assert!(th > 0.0 && th < 1.0, "{th}");
+            let f = |t: f64| hermite(t, h, s0, r0, s1, r1);
+            let scale = s0.abs() + s1.abs() + h * (r0.abs() + r1.abs());
+            assert!(f(th).abs() <= 1e-13 * scale, "{} at {th}", f(th));
+            let changes = (1..=1000)
+                .filter(|&i| f((i - 1) as f64 / 1000.0) * f(i as f64 / 1000.0) < 0.0)
+                .count();
+            if changes == 1 {
+                single += 1;
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if (f(mid) < 0.0) == (s0 < 0.0) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                assert!((th - lo).abs() < 1e-14, "{th} against {lo}");
+            }
+        }
+        assert!(single > 5_000, "{single}");
     }
 }
