@@ -41,7 +41,7 @@ import subprocess
 import sys
 import tempfile
 import threading
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -529,6 +529,39 @@ class GearFMU:
             c = min(periods, step)
             self._step(c)
             periods -= c
+
+    def reader(self, vrs: Sequence[int], kind: str = "Real") -> Callable[[], np.ndarray]:
+        """A function that reads the variables ``vrs`` (of type ``kind``: ``"Real"`` or
+        ``"Integer"``) with one fmi2GetReal / fmi2GetInteger into an array made once and
+        returned by every call (copy what must outlive the next call). For the reads a run
+        repeats thousands of times: fmpy's ``getReal`` builds the value references and a list
+        of the values anew on every call, which on an ensemble's recorder (a thousand values
+        per doStep) cost a twentieth of the run. Valid for the current instance (until
+        :meth:`close` or a re-instantiation)."""
+        import ctypes
+
+        from fmpy.fmi2 import fmi2ValueReference
+
+        slave = self.slave
+        n = len(vrs)
+        refs = (fmi2ValueReference * n)(*vrs)
+        if kind == "Real":
+            buf = np.empty(n, dtype=np.float64)
+            ptr = buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+            get = slave.fmi2GetReal
+        elif kind == "Integer":
+            buf = np.empty(n, dtype=np.int32)
+            ptr = buf.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+            get = slave.fmi2GetInteger
+        else:
+            raise ValueError(f"reader: kind must be 'Real' or 'Integer', got {kind!r}")
+
+        def read() -> np.ndarray:
+            get(slave.component, refs, n, ptr)
+            return buf
+
+        read.slave = slave  # type: ignore[attr-defined]
+        return read
 
     def _recording_on(self) -> bool:
         return self._recording

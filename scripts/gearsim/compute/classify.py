@@ -82,17 +82,34 @@ def _scale(w: np.ndarray, floor: float) -> float:
     return max(diam, floor * mag, np.finfo(float).tiny)
 
 
-def _returns(w: np.ndarray, kmax: int, s: float) -> np.ndarray:
-    """e_k(W) for k = 1..kmax: max over i, j of |W[i+k, j] − W[i, j]| / S (index k−1)."""
-    e = np.full(kmax, np.inf)
-    for k in range(1, kmax + 1):
-        e[k - 1] = float(np.max(np.abs(w[k:] - w[:-k]))) / s
-    return e
+class _Returns:
+    """e_k(W) for k = 1..kmax, max over i, j of |W[i+k, j] − W[i, j]| / S, each computed when
+    first asked for (``e[k − 1]``): a periodic sequence needs only those up to its period and
+    its multiples, a non-periodic one all of them."""
 
+    def __init__(self, w: np.ndarray, kmax: int, s: float) -> None:
+        self.w, self.kmax, self.s = w, kmax, s
+        self.e = np.full(kmax, np.inf)
+        self.known = np.zeros(kmax, dtype=bool)
 
-def _first(e: np.ndarray, eps: float) -> int | None:
-    hit = np.nonzero(e <= eps)[0]
-    return int(hit[0]) + 1 if len(hit) else None
+    def __getitem__(self, i: int) -> float:
+        if not self.known[i]:
+            k = i + 1
+            self.e[i] = float(np.max(np.abs(self.w[k:] - self.w[:-k]))) / self.s
+            self.known[i] = True
+        return float(self.e[i])
+
+    def first(self, eps: float) -> int | None:
+        """The smallest k with e_k ≤ eps (None if none)."""
+        for i in range(self.kmax):
+            if self[i] <= eps:
+                return i + 1
+        return None
+
+    def all(self) -> np.ndarray:
+        for i in range(self.kmax):
+            self[i]
+        return self.e
 
 
 def classify(
@@ -187,8 +204,8 @@ def classify(
     early, late = x[: n - m], x[n - m:]
     s_late = _scale(late, floor)
     kl = min(kmax, m // 2)
-    e_late = _returns(late, kl, s_late)
-    k1 = _first(e_late, eps1)
+    e_late = _Returns(late, kl, s_late)
+    k1 = e_late.first(eps1)
     if lle_time is not None and math.isfinite(lle_time) and lle_time > 0:
         lle_tol = max(lle_tol, LLE_NOISE / lle_time)
     unstable = lle_v is not None and lle_v > lle_tol
@@ -223,7 +240,7 @@ def classify(
 
     s_early = _scale(early, floor)
     ke = min(kmax, len(early) // 2)
-    k_e = _first(_returns(early, ke, s_early), eps1)
+    k_e = _Returns(early, ke, s_early).first(eps1)
     if k_e is not None:
         return Classification(
             "unconverged", None,
@@ -239,7 +256,7 @@ def classify(
             f"non-periodic and non-stationary: extent ratio {ratio:.2g}, centroid shift "
             f"{shift:.2g} of the extent between the windows; {lle_txt}",
             lle_v, None, shift, s_late)
-    emin = float(np.min(e_late)) if kl else float("nan")
+    emin = float(np.min(e_late.all())) if kl else float("nan")
     base = f"no period ≤ {kl} (min e_k = {emin:.2g} > ε₁)"
     if lle_v is None:
         return Classification("QP", None, f"{base}; λ₁ not computed, chaos not excluded",

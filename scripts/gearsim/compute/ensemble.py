@@ -163,14 +163,26 @@ class _Vrs:
         self.samples = np.array(
             [[[vr(f"ensemble_poincare_{c}[{k},{i}]") for i in range(1, MEMBER_CAPACITY + 1)]
               for k in range(1, MAX_MEMBERS + 1)] for c in self.columns], dtype=np.int64)
-        self._cache: dict[tuple[int, int], list[int]] = {}
+        self._readers: dict[tuple[str, int, int], Callable[[], np.ndarray]] = {}
 
-    def sample_vrs(self, n: int, c: int) -> list[int]:
-        key = (n, c)
-        got = self._cache.get(key)
-        if got is None:
-            got = self._cache[key] = self.samples[:, :n, :c].ravel().tolist()
+    def _reader(self, fmu, key: tuple[str, int, int], vrs: Callable[[], list[int]],
+                kind: str) -> Callable[[], np.ndarray]:
+        got = self._readers.get(key)
+        if got is None or got.slave is not fmu.slave:  # type: ignore[attr-defined]
+            got = self._readers[key] = fmu.reader(vrs(), kind)
         return got
+
+    def read_samples(self, fmu, n: int, c: int) -> np.ndarray:
+        """The first ``c`` samples of members 1..n of every column, shape (columns, n, c)
+        (the reader's array: valid until the next read)."""
+        vals = self._reader(fmu, ("samples", n, c),
+                            lambda: self.samples[:, :n, :c].ravel().tolist(), "Real")()
+        return vals.reshape(len(self.columns), n, c)
+
+    def read_status(self, fmu, n: int) -> np.ndarray:
+        """``ensemble_status[k]`` then ``ensemble_poincare_count[k]`` of members 1..n."""
+        return self._reader(fmu, ("status", n, 0),
+                            lambda: self.status[:n] + self.count[:n], "Integer")()
 
 
 def _vrs(fmu) -> _Vrs:
@@ -256,7 +268,7 @@ class Ensemble:
             for k in self.alive():
                 self.failed[k] = msg
             return [0] * self.n
-        ints = g.slave.getInteger(self.vrs.status[:self.n] + self.vrs.count[:self.n])
+        ints = self.vrs.read_status(g, self.n).tolist()
         status, counts = ints[:self.n], ints[self.n:]
         if any(status):
             reasons = self.reasons.got
@@ -285,7 +297,6 @@ class Ensemble:
         periods = int(periods)
         v = self.vrs
         out = np.full((self.n, periods, v.ncols), np.nan)
-        nreal = len(v.columns)
         pos = 0
         while pos < periods and self.alive():
             c = min(periods - pos, MEMBER_CAPACITY)
@@ -297,8 +308,7 @@ class Ensemble:
                                       f"{counts[k]} samples in a doStep of {c} mesh periods "
                                       f"at t = {self.fmu.time:.9g} s (expected {c})")
             if alive:
-                vals = np.asarray(self.fmu.slave.getReal(v.sample_vrs(self.n, c)))
-                block = vals.reshape(nreal, self.n, c)
+                block = v.read_samples(self.fmu, self.n, c)
                 out[:, pos:pos + c, v.col_idx] = block.transpose(1, 2, 0)
             pos += c
         return out
