@@ -216,10 +216,15 @@ fn rotate<L: Lane>(p: &Phases<L>, r: &Rotation<L>, j: usize) -> Phases<L> {
     out
 }
 
-/// Accelerations of the 11 coordinates (as `ReducedGear::accelerations`).
+/// The 22 derivatives of the oscillator `q`: the rates (copied) and the accelerations of
+/// the 11 coordinates (as `ReducedGear::accelerations`). The copies are interleaved with
+/// the accelerations rather than one block copy, which the compiler makes a call to
+/// `memcpy` (and a spill of every vector register around it).
 #[inline(always)]
-fn accelerations<L: Lane>(c: &Coeffs<L>, q: &[L], p: [L; 2], forcing: [L; 2], acc: &mut [L]) {
+fn derivatives<L: Lane>(c: &Coeffs<L>, q: &[L], p: [L; 2], forcing: [L; 2], dq: &mut [L]) {
+    let (rates, acc) = dq[..NX].split_at_mut(NQ);
     for k in 0..9 {
+        rates[k] = q[X_RATE + k];
         let load = match k {
             0..=2 => c.u[0][k] * p[0],
             3..=5 => c.u[1][k] * p[1],
@@ -228,6 +233,8 @@ fn accelerations<L: Lane>(c: &Coeffs<L>, q: &[L], p: [L; 2], forcing: [L; 2], ac
         acc[k] =
             c.neg_two_xi_b_omega[k] * q[X_RATE + k] - c.omega_sq[k] * q[X + k] - c.gain[k] * load;
     }
+    rates[9] = q[X_RATE + 9];
+    rates[10] = q[X_RATE + 10];
     let mut dot = [L::splat(0.0); 2];
     for n in 0..6 {
         dot[0] = dot[0] + c.u[0][DOT13[n]] * acc[DOT13[n]];
@@ -265,14 +272,7 @@ fn oscillator<L: Lane>(
     } else {
         [c.en_w2 * ph.sin[0], c.en_w2 * ph.sin[1]]
     };
-    dq[..NQ].copy_from_slice(&q[X_RATE..NX]);
-    accelerations(
-        c,
-        q,
-        p,
-        [c.s_hat[0] + e[0], c.s_hat[1] + e[1]],
-        &mut dq[NQ..NX],
-    );
+    derivatives(c, q, p, [c.s_hat[0] + e[0], c.s_hat[1] + e[1]], dq);
     (theta3_acc, modulation)
 }
 
@@ -297,8 +297,7 @@ fn tangent<L: Lane>(
     } else {
         [L::splat(0.0); 2]
     };
-    dv[..NQ].copy_from_slice(&v[X_RATE..NX]);
-    accelerations(c, v, p, forcing, &mut dv[NQ..NX]);
+    derivatives(c, v, p, forcing, dv);
 }
 
 /// The field of the system of `kind` (`M` = 25 or 47 states) at `y`, mesh phases `ph`.
