@@ -489,8 +489,9 @@ impl<'a> Document<'a> {
                 can_not_use_memory_management_functions: true,
                 can_get_and_set_fmu_state: true,
                 can_serialize_fmu_state: true,
-                // The Jacobian of the derivatives (`ModelExchange::directional_derivative`).
-                provides_directional_derivative: true,
+                // The Jacobian of the derivatives (`ModelExchange::directional_derivative`),
+                // for a model with continuous states.
+                provides_directional_derivative: info.provides_directional_derivative(),
             }),
             co_simulation: CoSimulation {
                 model_identifier: info.identifier,

@@ -401,6 +401,7 @@ pub static GEAR_INFO: ModelInfo = ModelInfo {
     // unit test against the model's own mesh period).
     default_experiment: (0.0, 0.097_862_724_834_361_33, 3.262_090_827_812_044e-4),
     event_indicators: me::EVENT_INDICATORS,
+    model_exchange: true,
 };
 
 /// The CombiningGear slave.

@@ -91,6 +91,38 @@ mod tests {
     }
 
     #[test]
+    fn a_model_declares_model_exchange_exactly_when_its_slave_provides_it() {
+        for m in MODELS {
+            let id = m.info.identifier;
+            let slave = (m.new)();
+            assert_eq!(
+                slave.model_exchange().is_some(),
+                m.info.provides_model_exchange(),
+                "{id}: the slave's Model Exchange side and ModelInfo::model_exchange"
+            );
+            // States and event indicators mean nothing without Model Exchange.
+            if !m.info.provides_model_exchange() {
+                assert_eq!(m.info.states().count(), 0, "{id}");
+                assert!(m.info.event_indicators.is_empty(), "{id}");
+            }
+            assert_eq!(
+                m.info.provides_directional_derivative(),
+                m.info.provides_model_exchange() && m.info.states().count() > 0,
+                "{id}"
+            );
+        }
+        let me: Vec<&str> = MODELS
+            .iter()
+            .filter(|m| m.info.provides_model_exchange())
+            .map(|m| m.info.identifier)
+            .collect();
+        assert_eq!(
+            me,
+            ["CombiningGear", "SpurGearPair", "Motor", "Load", "Shaft"]
+        );
+    }
+
+    #[test]
     fn the_equations_name_only_variables_of_their_model() {
         for m in MODELS {
             let Some(html) = m.equations else { continue };

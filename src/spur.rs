@@ -133,6 +133,7 @@ pub static SPUR_INFO: ModelInfo = ModelInfo {
     // 300 mesh periods at Ω = 0.8, communicated once per mesh period.
     default_experiment: (0.0, 300.0 * TAU / 0.8, TAU / 0.8),
     event_indicators: SPUR_EVENT_INDICATORS,
+    model_exchange: true,
 };
 
 /// The event indicators of Model Exchange, in the order of `fmi2GetEventIndicators`.

@@ -379,9 +379,13 @@ pub struct ModelInfo {
     /// DefaultExperiment: start, stop, step `[s]`.
     pub default_experiment: (f64, f64, f64),
     /// The event indicators of Model Exchange, in the order of `fmi2GetEventIndicators`:
-    /// what each one is (empty for a model without Model Exchange, i.e. without
-    /// derivative rows).
+    /// what each one is (empty for a model without them).
     pub event_indicators: &'static [&'static str],
+    /// Whether the model provides Model Exchange besides Co-Simulation: the description
+    /// declares `<ModelExchange>` and the slave implements [`crate::me::ModelExchange`]
+    /// (a test of the registry checks the two agree). A model may provide it without
+    /// continuous states (its outputs functions of its inputs, parameters and time).
+    pub model_exchange: bool,
 }
 
 impl ModelInfo {
@@ -402,9 +406,16 @@ impl ModelInfo {
         })
     }
 
-    /// Whether the model provides Model Exchange (it has continuous states).
+    /// Whether the model provides Model Exchange ([`ModelInfo::model_exchange`]).
     pub fn provides_model_exchange(&self) -> bool {
-        self.states().next().is_some()
+        self.model_exchange
+    }
+
+    /// Whether Model Exchange provides directional derivatives: those of the state
+    /// derivatives ([`crate::me::ModelExchange::directional_derivative`]), so a model of
+    /// Model Exchange with continuous states.
+    pub fn provides_directional_derivative(&self) -> bool {
+        self.model_exchange && self.states().next().is_some()
     }
 
     /// The variable named `name`, if any.

@@ -380,6 +380,17 @@ white-space:pre-wrap}h2{margin-top:2rem;border-bottom:1px solid #ddd}";
 /// The Model Exchange section of the documentation: the state vector and the event
 /// indicators, from the table.
 fn model_exchange_section(h: &mut String, info: &ModelInfo) {
+    if info.states().next().is_none() {
+        h.push_str(
+            "<h2 id=\"model-exchange\">Model Exchange</h2>\n<p>Instantiated with \
+             <code>fmi2ModelExchange</code>: no continuous states and no event indicators. \
+             The outputs are functions of the inputs and parameters, evaluated at what the \
+             importer last set (the same functions as in Co-Simulation); \
+             <code>fmi2GetDirectionalDerivative</code> is not provided (there are no state \
+             derivatives).</p>\n",
+        );
+        return;
+    }
     let _ = write!(
         h,
         "<h2 id=\"model-exchange\">Model Exchange</h2>\n<p>Instantiated with \

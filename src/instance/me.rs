@@ -159,11 +159,31 @@ impl Instance {
         Ok(())
     }
 
+    /// Fails unless this instance provides `fmi2GetDirectionalDerivative`: one of Model
+    /// Exchange of a model with continuous states
+    /// ([`crate::variables::ModelInfo::provides_directional_derivative`]).
+    pub fn check_directional_derivative(&self) -> FmuResult<()> {
+        let f = Function::GetDirectionalDerivative;
+        if !self.model_exchange {
+            return self.unsupported(
+                f,
+                "providesDirectionalDerivative is false in Co-Simulation (the Jacobian of the state derivatives is provided in Model Exchange)",
+            );
+        }
+        if !self.info().provides_directional_derivative() {
+            return self.unsupported(
+                f,
+                "providesDirectionalDerivative is false for a model without continuous states (it has no state derivatives to differentiate)",
+            );
+        }
+        Ok(())
+    }
+
     /// `fmi2GetDirectionalDerivative` in Model Exchange: `dv_unknown[i] = Σⱼ ∂uᵢ/∂kⱼ ·
     /// dv_known[j]` with the unknowns `unknowns` derivatives `der(...)` and the knowns
     /// `knowns` states or Real inputs of [`ModelExchange::jacobian_inputs`], at the current
-    /// state and inputs. All arguments are checked before anything is computed; a
-    /// Co-Simulation instance refuses (`providesDirectionalDerivative` is false there).
+    /// state and inputs. All arguments are checked before anything is computed; an instance
+    /// without it refuses ([`Instance::check_directional_derivative`]).
     pub fn directional_derivative(
         &self,
         unknowns: &[u32],
@@ -172,12 +192,7 @@ impl Instance {
         dv_unknown: &mut [f64],
     ) -> FmuResult<()> {
         let f = Function::GetDirectionalDerivative;
-        if !self.model_exchange {
-            return self.unsupported(
-                f,
-                "providesDirectionalDerivative is false in Co-Simulation (the Jacobian of the state derivatives is provided in Model Exchange)",
-            );
-        }
+        self.check_directional_derivative()?;
         let model = self.me_model()?;
         let info = self.info();
         let inputs = model.jacobian_inputs();

@@ -8,6 +8,11 @@
 //! load), viscous drag and quadratic drag (a fan, a propeller, a rotor). No state: the output
 //! is the torque at the current input (at a communication point, that of the input held over
 //! the step that ended there).
+//!
+//! Model Exchange: no continuous states and no event indicators. The importer sets the time
+//! and the input, and reads the torque at that input: the same function as in
+//! Co-Simulation, evaluated at every call instead of at the communication points. The
+//! curve is continuous (its slope c1 + 2 c2 |w| too), so nothing needs an event.
 #![forbid(unsafe_code)]
 
 use crate::model_table;
@@ -38,6 +43,8 @@ model_table! {
         TL = real_output("TL", None, Some("N.m"), "Load torque on the gear, TL = T0 + c1 w + c2 w |w|"),
             get |s| s.torque();
     }
+    // Whether the instance is one of Model Exchange (saved, so a restored state keeps it).
+    state |s| s.model_exchange;
     state |s| s.initialized;
     recorder |_s| NoRecorder, @ 1001, names NO_RECORDER_NAMES, descriptions [""];
 }
@@ -52,6 +59,7 @@ pub static LOAD_INFO: ModelInfo = ModelInfo {
     variables: LOAD_VARIABLES,
     default_experiment: (0.0, 1.0, 1e-3),
     event_indicators: &[],
+    model_exchange: true,
 };
 
 /// The Load slave.
@@ -62,6 +70,7 @@ pub struct LoadSlave {
     c2: f64,
     w: f64,
     initialized: bool,
+    model_exchange: bool,
 }
 
 impl Default for LoadSlave {
@@ -79,6 +88,7 @@ impl LoadSlave {
             c2: 0.0,
             w: 0.0,
             initialized: false,
+            model_exchange: false,
         };
         LoadVar::apply_starts(&mut s);
         s
@@ -111,6 +121,52 @@ impl Slave for LoadSlave {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn model_exchange(&self) -> Option<&dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+
+    fn model_exchange_mut(&mut self) -> Option<&mut dyn crate::me::ModelExchange> {
+        Some(self)
+    }
+}
+
+/// Load in Model Exchange: an empty state vector and no event indicators; TL is read at the
+/// input the importer set (the instance checks every set, so TL stays finite). The time is
+/// not needed (the curve does not depend on it) and no directional derivative is declared,
+/// since there is no state derivative to differentiate.
+impl crate::me::ModelExchange for LoadSlave {
+    fn enter_model_exchange(&mut self) {
+        self.model_exchange = true;
+    }
+
+    fn is_model_exchange(&self) -> bool {
+        self.model_exchange
+    }
+
+    fn continuous_states(&self, _x: &mut [f64]) {}
+
+    fn check_continuous_states(&self, _x: &[f64]) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn set_continuous_states(&mut self, _x: &[f64]) {}
+
+    fn derivatives(&self, _dx: &mut [f64]) {}
+
+    fn event_indicators(&self, _z: &mut [f64]) {}
+
+    fn nominals(&self, _x: &mut [f64]) {}
+
+    fn directional_derivative(&self, _dx: &[f64], _du: &[(u32, f64)], _out: &mut [f64]) {}
+
+    fn jacobian_inputs(&self) -> &'static [u32] {
+        &[]
+    }
+
+    fn check_model_exchange(&self) -> Result<(), String> {
+        Ok(())
     }
 }
 

@@ -102,6 +102,7 @@ pub static MOTOR_INFO: ModelInfo = ModelInfo {
     variables: MOTOR_VARIABLES,
     default_experiment: (0.0, 0.1, 1e-3),
     event_indicators: &[],
+    model_exchange: true,
 };
 
 /// The Motor slave.

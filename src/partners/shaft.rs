@@ -126,6 +126,7 @@ pub static SHAFT_INFO: ModelInfo = ModelInfo {
     variables: SHAFT_VARIABLES,
     default_experiment: (0.0, 0.1, 1e-4),
     event_indicators: &[],
+    model_exchange: true,
 };
 
 /// The Shaft slave.
