@@ -373,7 +373,8 @@ impl<'a> Document<'a> {
                 can_be_instantiated_only_once_per_process: false,
                 can_get_and_set_fmu_state: true,
                 can_serialize_fmu_state: true,
-                provides_directional_derivatives: false,
+                // The Jacobian of the state derivatives, as in FMI 2.0.
+                provides_directional_derivatives: info.provides_directional_derivative(),
                 provides_adjoint_derivatives: false,
                 provides_per_element_dependencies: false,
                 needs_completed_integrator_step: false,

@@ -3,6 +3,7 @@
 //! too. The counts are checked here, under the FMI 3.0 argument names.
 
 use super::boundary::Component;
+use super::layout::Role;
 use super::types::*;
 use super::{ok, with_instance};
 use crate::fmi2::boundary::{slice, slice_mut, write_out};
@@ -210,5 +211,84 @@ export! {
         let n = c.instance.state_count();
         // SAFETY: per this function's contract; NULL checked by the helper.
         unsafe { write_out(nContinuousStates, n, f.name(), "nContinuousStates") }.map(ok)
+    }
+}
+
+/// The table rows behind the FMI 3.0 variables `vrs` (argument `argument` of `f`), element by
+/// element: an array of n elements gives its n rows. Fails for an unknown value reference
+/// and for `time` and the event indicators, which are no rows (neither states, their
+/// derivatives nor inputs).
+fn elements(c: &Component, f: Fmi3Function, vrs: &[u32], argument: &str) -> FmuResult<Vec<u32>> {
+    let mut rows = Vec::with_capacity(vrs.len());
+    for (j, &vr) in vrs.iter().enumerate() {
+        let v = c.layout.get(vr).ok_or(FmuError::UnknownReference {
+            function: f.name(),
+            vr,
+        })?;
+        match v.role {
+            Role::Table { first, count } => rows.extend((0..count as u32).map(|k| first + k)),
+            Role::Time | Role::EventIndicator(_) => {
+                return Err(FmuError::Argument(format!(
+                    "{}: {argument}[{j}] = {vr} ({}) is neither a continuous state, the derivative of one nor a Float64 input",
+                    f.name(),
+                    v.name
+                )))
+            }
+        }
+    }
+    Ok(rows)
+}
+
+export! {
+    /// `fmi3GetDirectionalDerivative`: in Model Exchange the Jacobian of the state
+    /// derivatives times `seed` (knowns: continuous states and Float64 inputs; unknowns:
+    /// the `der(...)` variables), as `fmi2GetDirectionalDerivative`, which it shares. The
+    /// counts `nSeed` and `nSensitivity` are of elements (an array counts each); the
+    /// states, their derivatives and the inputs are scalars. Writes `sensitivity` on
+    /// success only; not provided in Co-Simulation.
+    ///
+    /// # Safety
+    /// `unknowns` points to `nUnknowns` value references, `knowns` to `nKnowns`, `seed` to
+    /// `nSeed` values and `sensitivity` to `nSensitivity` writable values (or the counts
+    /// are 0).
+    fn fmi3GetDirectionalDerivative(
+        c,
+        unknowns: *const fmi3ValueReference,
+        nUnknowns: usize,
+        knowns: *const fmi3ValueReference,
+        nKnowns: usize,
+        seed: *const fmi3Float64,
+        nSeed: usize,
+        sensitivity: *mut fmi3Float64,
+        nSensitivity: usize,
+    ) |c, f| {
+        c.instance.check_directional_derivative()?;
+        // SAFETY: the counts of elements per the standard; NULL handled by the helpers.
+        let (unknowns, knowns, seed, out) = unsafe {
+            (
+                slice(unknowns, nUnknowns, f.name(), "unknowns")?,
+                slice(knowns, nKnowns, f.name(), "knowns")?,
+                slice(seed, nSeed, f.name(), "seed")?,
+                slice_mut(sensitivity, nSensitivity, f.name(), "sensitivity")?,
+            )
+        };
+        c.trace(|| format!("{}(unknowns={unknowns:?}, knowns={knowns:?}, seed={seed:?})", f.name()));
+        let rows = elements(c, f, unknowns, "unknowns")?;
+        let columns = elements(c, f, knowns, "knowns")?;
+        for (argument, n, what, expected) in [
+            ("nSeed", seed.len(), "knowns", columns.len()),
+            ("nSensitivity", out.len(), "unknowns", rows.len()),
+        ] {
+            if n != expected {
+                return Err(FmuError::Argument(format!(
+                    "{}: {argument} = {n}, but the {what} have {expected} elements; allowed: {expected}",
+                    f.name()
+                )));
+            }
+        }
+        let mut values = vec![0.0; out.len()];
+        c.instance.directional_derivative(&rows, &columns, seed, &mut values)?;
+        out.copy_from_slice(&values);
+        Ok(fmi3OK)
     }
 }

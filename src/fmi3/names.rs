@@ -49,12 +49,25 @@ const RENAMES: &[(&str, &str)] = &[
     ("fmi2OK", "fmi3OK"),
 ];
 
-/// Other words of the messages: the states and the count arguments.
+/// Other words of the messages: the states, the count and directional-derivative arguments,
+/// the model structure and the capability flag.
 const WORDS: &[(&str, &str)] = &[
     ("state StepComplete", "state StepMode"),
     ("state StepFailed", "state StepDiscarded"),
     (": nx = ", ": nContinuousStates = "),
     (": ni = ", ": nEventIndicators = "),
+    ("vUnknown_ref", "unknowns"),
+    ("vKnown_ref", "knowns"),
+    ("dvKnown", "seed"),
+    ("dvUnknown", "sensitivity"),
+    (
+        "<ModelStructure><Derivatives>",
+        "<ModelStructure><ContinuousStateDerivative>",
+    ),
+    (
+        "providesDirectionalDerivative is",
+        "providesDirectionalDerivatives is",
+    ),
 ];
 
 /// `message` with every FMI 2.0 function, status and state name it contains replaced by
@@ -115,6 +128,16 @@ mod tests {
         assert_eq!(
             fmi3_wording("fmi2SetContinuousStates: nx = 24, but"),
             "fmi3SetContinuousStates: nContinuousStates = 24, but"
+        );
+        assert_eq!(
+            fmi3_wording(
+                "fmi2GetDirectionalDerivative: vKnown_ref[0] = 5 (xi) is neither a continuous state nor a Real input"
+            ),
+            "fmi3GetDirectionalDerivative: knowns[0] = 5 (xi) is neither a continuous state nor a Real input"
+        );
+        assert_eq!(
+            fmi3_wording("fmi2GetDirectionalDerivative is not provided by this FMU: providesDirectionalDerivative is false"),
+            "fmi3GetDirectionalDerivative is not provided by this FMU: providesDirectionalDerivatives is false"
         );
         assert_eq!(
             fmi3_wording("m1 = -1 is out of range: allowed (0, inf)"),

@@ -1,6 +1,6 @@
 //! The functions of `fmi3Functions.h` this FMU exports but does not provide: variables of
 //! the types it has none of (every type but Float64, Int32 and Boolean, clocks included),
-//! derivatives, dependencies, Configuration Mode, discrete-state evaluation and Scheduled
+//! adjoint and output derivatives, dependencies, Configuration Mode, discrete-state evaluation and Scheduled
 //! Execution. Each makes the state check of its row, then refuses with `fmi3Error` and a
 //! message that says why (the capability flag, or the variable's actual type); a count of
 //! 0 value references is fine, as for the types the FMU has.
@@ -113,11 +113,6 @@ macro_rules! unsupported {
 }
 
 unsupported! {
-    fmi3GetDirectionalDerivative(
-        _unknowns: *const fmi3ValueReference, _nUnknowns: usize,
-        _knowns: *const fmi3ValueReference, _nKnowns: usize,
-        _seed: *const f64, _nSeed: usize, _sensitivity: *mut f64, _nSensitivity: usize
-    ) => "providesDirectionalDerivatives is false";
     fmi3GetAdjointDerivative(
         _unknowns: *const fmi3ValueReference, _nUnknowns: usize,
         _knowns: *const fmi3ValueReference, _nKnowns: usize,
