@@ -1,5 +1,6 @@
 //! The FMI 2.0 Model Exchange ABI, in-process: every export called directly, as an importer
-//! would, on instances of both models instantiated with `fmi2ModelExchange`.
+//! would, on instances instantiated with `fmi2ModelExchange` of the gear models, the partners
+//! Motor and Shaft, and Load (no continuous states: every vector of length 0).
 //!
 //! - the legal life cycle of the standard (§3.2.3): initialization, Event Mode, Continuous-
 //!   Time Mode, integration by a simple importer (classical RK4 on `fmi2GetDerivatives`)
@@ -268,14 +269,18 @@ fn the_crates_model_exchange_mask_is_the_standards_table() {
     }
 }
 
-#[test]
-fn every_call_in_every_reachable_state_follows_the_standard() {
+/// Every call of `calls` in every reachable state of a fresh instance from `make`: where
+/// the standard allows it, what the row says it returns and the state the oracle says
+/// follows; elsewhere an illegal call, refused once and changing nothing. Returns the number
+/// of successful transitions checked.
+fn check_every_call_in_every_state(make: fn(&str) -> Fmu, calls: fn() -> Vec<Call>) -> usize {
     let mut transitions = 0;
     for state in REACHABLE {
         for call in calls() {
             let function = standard_function(call.function);
             let from = standard_state(state);
-            let f = in_state("sm", state);
+            let f = make("sm");
+            reach(&f, state);
             let name = call.function.name();
             if oracle::allowed_in(oracle::Interface::ModelExchange, function, from) {
                 f.take_log();
@@ -307,6 +312,12 @@ fn every_call_in_every_reachable_state_follows_the_standard() {
             }
         }
     }
+    transitions
+}
+
+#[test]
+fn every_call_in_every_reachable_state_follows_the_standard() {
+    let transitions = check_every_call_in_every_state(gear, calls);
     assert!(transitions >= 40, "{transitions}");
 }
 
@@ -1291,4 +1302,290 @@ fn partner_call_sequences_and_refusals() {
         assert_eq!(f.terminate(), OK);
         assert_eq!(set_states(&f, &x0), ERROR, "{id}: after termination");
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Load: Model Exchange without continuous states
+// ---------------------------------------------------------------------------------------
+
+use combining_gear::partners::load::{LoadVar, LOAD_INFO};
+
+/// A new Load instance of Model Exchange.
+fn load(name: &str) -> Fmu {
+    Fmu::with_args(&me_args(name, &LOAD_INFO.guid()))
+}
+
+/// The call table of [`calls`] for Load: every vector of length 0, the Real variables of
+/// its table, and `fmi2GetDirectionalDerivative` refused wherever it is legal (Load
+/// declares `providesDirectionalDerivative="false"`: it has no state derivatives).
+fn load_calls() -> Vec<Call> {
+    use Function::*;
+    let c = Call::new;
+    vec![
+        c(EnterEventMode, enter_event_mode, OK),
+        c(NewDiscreteStates, |f| new_discrete_states(f).0, OK),
+        c(EnterContinuousTimeMode, enter_continuous, OK),
+        c(CompletedIntegratorStep, |f| completed(f).0, OK),
+        c(SetTime, |f| set_time(f, 2e-5), OK),
+        c(SetContinuousStates, |f| set_states(f, &[]), OK),
+        c(
+            GetEventIndicators,
+            |f| vector(f, fmi2GetEventIndicators, 0).err().unwrap_or(OK),
+            OK,
+        ),
+        c(
+            GetContinuousStates,
+            |f| vector(f, fmi2GetContinuousStates, 0).err().unwrap_or(OK),
+            OK,
+        ),
+        c(
+            GetDerivatives,
+            |f| vector(f, fmi2GetDerivatives, 0).err().unwrap_or(OK),
+            OK,
+        ),
+        c(
+            GetNominalsOfContinuousStates,
+            |f| {
+                vector(f, fmi2GetNominalsOfContinuousStates, 0)
+                    .err()
+                    .unwrap_or(OK)
+            },
+            OK,
+        ),
+        c(SetupExperiment, |f| f.setup(0.0, None), OK),
+        c(EnterInitializationMode, |f| f.enter_init(), OK),
+        c(ExitInitializationMode, |f| f.exit_init(), OK),
+        c(Terminate, |f| f.terminate(), OK),
+        c(Reset, |f| f.reset(), OK),
+        c(
+            GetReal,
+            |f| f.get_real(&[LoadVar::TL as u32]).err().unwrap_or(OK),
+            OK,
+        ),
+        c(GetInteger, |f| f.get_integer(&[]).err().unwrap_or(OK), OK),
+        c(SetReal, |f| f.set_real(&[LoadVar::W as u32], &[50.0]), OK),
+        c(SetInteger, |f| f.set_integer(&[], &[]), OK),
+        c(SetBoolean, |f| f.set_boolean(&[], &[]), OK),
+        c(
+            GetDirectionalDerivative,
+            |f| {
+                // SAFETY: counts of 0.
+                unsafe {
+                    fmi2GetDirectionalDerivative(f.c(), null(), 0, null(), 0, null(), null_mut())
+                }
+            },
+            ERROR,
+        ),
+        c(DoStep, |f| f.do_step(0.0, 1e-5), OK),
+        c(
+            GetRealStatus,
+            |f| {
+                let mut v = 0.0;
+                // SAFETY: a valid out-pointer.
+                unsafe { fmi2GetRealStatus(f.c(), 2, &mut v) }
+            },
+            OK,
+        ),
+    ]
+}
+
+#[test]
+fn load_every_call_in_every_reachable_state_follows_the_standard() {
+    let transitions = check_every_call_in_every_state(load, load_calls);
+    assert!(transitions >= 40, "{transitions}");
+}
+
+/// Load's settings of the known answer: TL = 100 + 0.5 w + 0.01 w |w|.
+fn load_settings() -> Vec<(u32, f64)> {
+    vec![
+        (LoadVar::T0 as u32, 100.0),
+        (LoadVar::C1 as u32, 0.5),
+        (LoadVar::C2 as u32, 0.01),
+        (LoadVar::W as u32, 20.0),
+    ]
+}
+
+#[test]
+fn load_in_model_exchange_is_its_cosimulation_torque_at_every_call() {
+    let me = partner(&LOAD_INFO, true, &load_settings());
+    let cs = partner(&LOAD_INFO, false, &load_settings());
+    assert_eq!(me.state(), State::ContinuousTimeMode);
+    let tl = [LoadVar::TL as u32];
+    let h = 1e-3;
+    // An importer's integration loop over an empty state vector: set the time and the
+    // input, read the output, complete the step.
+    for (k, w) in [20.0, 50.0, 0.0, -30.0, 1e3, -7.25].into_iter().enumerate() {
+        let t = (k + 1) as f64 * h;
+        assert_eq!(set_time(&me, t), OK);
+        assert_eq!(set_states(&me, &[]), OK);
+        assert_eq!(me.set_real(&[LoadVar::W as u32], &[w]), OK);
+        assert_eq!(vector(&me, fmi2GetDerivatives, 0), Ok(vec![]));
+        assert_eq!(vector(&me, fmi2GetContinuousStates, 0), Ok(vec![]));
+        assert_eq!(vector(&me, fmi2GetEventIndicators, 0), Ok(vec![]));
+        assert_eq!(
+            vector(&me, fmi2GetNominalsOfContinuousStates, 0),
+            Ok(vec![])
+        );
+        assert_eq!(completed(&me), (OK, fmi2False, fmi2False));
+        assert_eq!(cs.set_real(&[LoadVar::W as u32], &[w]), OK);
+        assert_eq!(cs.step(h), OK);
+        let (a, b) = (me.get_real(&tl).expect("ME"), cs.get_real(&tl).expect("CS"));
+        let want = 100.0 + 0.5 * w + 0.01 * w * f64::abs(w);
+        assert_eq!(
+            a[0].to_bits(),
+            b[0].to_bits(),
+            "w = {w}: ME {a:?}, CS {b:?}"
+        );
+        assert_eq!(a[0], want, "w = {w}");
+    }
+    // NULL vectors of length 0 are what some importers pass for an empty state vector.
+    // SAFETY: NULL with a count of 0: nothing is read or written.
+    unsafe {
+        assert_eq!(fmi2GetContinuousStates(me.c(), null_mut(), 0), OK);
+        assert_eq!(fmi2GetDerivatives(me.c(), null_mut(), 0), OK);
+        assert_eq!(fmi2SetContinuousStates(me.c(), null(), 0), OK);
+        assert_eq!(fmi2GetEventIndicators(me.c(), null_mut(), 0), OK);
+    }
+    // An event: nothing to iterate, nothing changed.
+    assert_eq!(enter_event_mode(&me), OK);
+    let (s, info) = new_discrete_states(&me);
+    assert_eq!(s, OK);
+    assert_eq!(
+        (
+            info.newDiscreteStatesNeeded,
+            info.terminateSimulation,
+            info.nominalsOfContinuousStatesChanged,
+            info.valuesOfContinuousStatesChanged,
+            info.nextEventTimeDefined
+        ),
+        (fmi2False, fmi2False, fmi2False, fmi2False, fmi2False)
+    );
+    assert_eq!(enter_continuous(&me), OK);
+    // A saved state restores the input (and so the torque) within Model Exchange only.
+    let saved = me.get_state();
+    let before = me.get_real(&tl).expect("TL");
+    assert_eq!(me.set_real(&[LoadVar::W as u32], &[123.0]), OK);
+    assert_ne!(me.get_real(&tl).expect("TL"), before);
+    assert_eq!(me.set_state(saved), OK);
+    assert_eq!(me.get_real(&tl).expect("TL"), before);
+    let bytes = me.serialize(saved);
+    me.free_state(saved);
+    let refused = match cs.deserialize(&bytes) {
+        Err(s) => s,
+        Ok(state) => {
+            let s = cs.set_state(state);
+            cs.free_state(state);
+            s
+        }
+    };
+    assert_eq!(refused, ERROR);
+    assert!(
+        cs.logged(&["Model Exchange"]),
+        "a Co-Simulation instance refuses a Model Exchange state: {:#?}",
+        cs.log()
+    );
+    assert_eq!(me.terminate(), OK);
+    assert_eq!(set_states(&me, &[]), ERROR, "after termination");
+}
+
+#[test]
+fn load_refusals_in_model_exchange_are_those_of_cosimulation_and_change_nothing() {
+    let f = partner(&LOAD_INFO, true, &load_settings());
+    let cs = partner(&LOAD_INFO, false, &load_settings());
+    assert_rejected_once(
+        &f,
+        ERROR,
+        &[
+            "fmi2SetContinuousStates",
+            "nx = 1",
+            "Load has 0 continuous states",
+        ],
+        |f| set_states(f, &[0.0]),
+    );
+    for (g, name) in [
+        (
+            fmi2GetContinuousStates as VectorFn,
+            "fmi2GetContinuousStates",
+        ),
+        (fmi2GetDerivatives, "fmi2GetDerivatives"),
+        (
+            fmi2GetNominalsOfContinuousStates,
+            "fmi2GetNominalsOfContinuousStates",
+        ),
+    ] {
+        assert_rejected_once(
+            &f,
+            ERROR,
+            &[name, "nx = 2", "Load has 0 continuous states; allowed: 0"],
+            |f| vector(f, g, 2).err().unwrap_or(OK),
+        );
+    }
+    assert_rejected_once(
+        &f,
+        ERROR,
+        &["fmi2GetEventIndicators", "ni = 1", "0 event indicators"],
+        |f| vector(f, fmi2GetEventIndicators, 1).err().unwrap_or(OK),
+    );
+    assert_rejected_once(
+        &f,
+        ERROR,
+        &["fmi2SetTime", "time = inf s must be finite"],
+        |f| set_time(f, f64::INFINITY),
+    );
+    assert_rejected_once(
+        &f,
+        ERROR,
+        &[
+            "fmi2GetDirectionalDerivative is not provided",
+            "providesDirectionalDerivative is false for a model without continuous states",
+        ],
+        dd_call(&[LoadVar::TL as u32], &[LoadVar::W as u32], &[1.0]),
+    );
+    assert_rejected_once(
+        &f,
+        ERROR,
+        &["fmi2DoStep is not allowed in state ContinuousTimeMode"],
+        |f| f.do_step(0.0, 1e-3),
+    );
+    // Bad inputs and parameters: the messages of Co-Simulation, word for word.
+    let message = |f: &Fmu, vr: LoadVar, x: f64| {
+        f.take_log();
+        assert_eq!(f.set_real(&[vr as u32], &[x]), ERROR, "{vr:?} = {x}");
+        f.take_log().pop().expect("a message").message
+    };
+    for (vr, x) in [(LoadVar::W, 1e200), (LoadVar::W, f64::NAN)] {
+        let m = message(&f, vr, x);
+        assert_eq!(m, message(&cs, vr, x), "{vr:?} = {x}");
+        assert_rejected_once(&f, ERROR, &[&m], |f| f.set_real(&[vr as u32], &[x]));
+    }
+    // A fixed parameter after initialization: refused as in Co-Simulation (which names its
+    // own state).
+    assert_rejected_once(
+        &f,
+        ERROR,
+        &["T0 cannot be set in state ContinuousTimeMode: it is a fixed parameter"],
+        |f| f.set_real(&[LoadVar::T0 as u32], &[5.0]),
+    );
+    assert!(message(&cs, LoadVar::T0, 5.0)
+        .contains("T0 cannot be set in state StepComplete: it is a fixed parameter"));
+    assert_eq!(
+        f.get_real(&[LoadVar::TL as u32]),
+        Ok(vec![100.0 + 10.0 + 4.0])
+    );
+    // Before initialization the range checks are those of Co-Simulation too.
+    let (g, h) = (
+        load("load-init"),
+        Fmu::with_args(&InstantiateArgs {
+            guid: Some(CString::new(LOAD_INFO.guid()).expect("GUID")),
+            ..InstantiateArgs::new("load-cs-init", false)
+        }),
+    );
+    g.to_init(None);
+    h.to_init(None);
+    let m = message(&g, LoadVar::C2, 1e8);
+    assert_eq!(m, message(&h, LoadVar::C2, 1e8));
+    assert!(
+        m.contains("c2 = 100000000") && m.contains("out of range"),
+        "{m}"
+    );
 }

@@ -702,25 +702,36 @@ impl Fmu {
         self.free_state(s);
     }
 
-    /// Everything observable about the instance (see [`Snapshot`]). Logs nothing.
+    /// Everything observable about the instance (see [`Snapshot`]), over the variables of
+    /// its model. Logs nothing.
     pub fn snapshot(&self) -> Snapshot {
         let state = self.state();
         let readable = standard_state(state).readable();
+        let info = self.component().instance.info();
+        let names = |ty: VarType| -> Vec<&'static str> {
+            info.variables
+                .iter()
+                .filter(|v| v.ty == ty)
+                .map(|v| v.name)
+                .collect()
+        };
         let values = readable.then(|| {
-            let reals = self.get_real(&vrs_of(VarType::Real)).expect("get reals");
+            let reals = self
+                .get_real(&vrs_in(info, VarType::Real))
+                .expect("get reals");
             let ints = self
-                .get_integer(&vrs_of(VarType::Integer))
+                .get_integer(&vrs_in(info, VarType::Integer))
                 .expect("get ints");
             let bools = self
-                .get_boolean(&vrs_of(VarType::Boolean))
+                .get_boolean(&vrs_in(info, VarType::Boolean))
                 .expect("get bools");
             Values {
-                reals: names_of(VarType::Real)
+                reals: names(VarType::Real)
                     .into_iter()
                     .zip(reals.iter().map(|x| x.to_bits()))
                     .collect(),
-                integers: names_of(VarType::Integer).into_iter().zip(ints).collect(),
-                booleans: names_of(VarType::Boolean).into_iter().zip(bools).collect(),
+                integers: names(VarType::Integer).into_iter().zip(ints).collect(),
+                booleans: names(VarType::Boolean).into_iter().zip(bools).collect(),
             }
         });
         Snapshot {
