@@ -1,7 +1,10 @@
 //! The FMI 3.0 exports in-process: instantiation and its refusals, the Co-Simulation and
 //! Model Exchange state machines (illegal calls refused with the function and the state
 //! named, nothing changed), arrays (`nValues` counts elements), the functions the FMU does
-//! not provide, FMU states, and the same trajectory bit for bit as through FMI 2.0.
+//! not provide, FMU states, and the same trajectory bit for bit as through FMI 2.0;
+//! `fmi3GetDirectionalDerivative` of Model Exchange (FMI 2.0's numbers bit for bit, the
+//! difference quotients of the derivatives, its refusals) and Load's Model Exchange without
+//! continuous states.
 
 mod abi_support;
 mod oracle;
@@ -616,4 +619,409 @@ fn a_null_instance_and_null_pointers_are_errors() {
         )
     };
     assert_eq!(s, ERROR);
+}
+
+// ---------------------------------------------------------------------------------------
+// fmi3GetDirectionalDerivative (Model Exchange): the Jacobian of the state derivatives
+// ---------------------------------------------------------------------------------------
+
+use combining_gear::fmi2::types::{fmi2ModelExchange, fmi2Status};
+use combining_gear::partners::load::{LoadVar, LOAD_INFO};
+use combining_gear::partners::motor::{MotorVar, MOTOR_INFO};
+use combining_gear::partners::shaft::{ShaftVar, SHAFT_INFO};
+use combining_gear::variables::ModelInfo;
+
+impl Fmu3 {
+    /// `fmi3GetDirectionalDerivative` with `n_sensitivity` values out; on failure nothing
+    /// may be written.
+    fn directional(
+        &self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        seed: &[f64],
+        n_sensitivity: usize,
+    ) -> Result<Vec<f64>, fmi3Status> {
+        let mut out = vec![f64::NAN; n_sensitivity];
+        // SAFETY: arrays of the counts given.
+        let s = unsafe {
+            fmi3GetDirectionalDerivative(
+                self.c,
+                unknowns.as_ptr(),
+                unknowns.len(),
+                knowns.as_ptr(),
+                knowns.len(),
+                seed.as_ptr(),
+                seed.len(),
+                out.as_mut_ptr(),
+                out.len(),
+            )
+        };
+        if s == OK {
+            Ok(out)
+        } else {
+            assert!(out.iter().all(|x| x.is_nan()), "written on failure");
+            Err(s)
+        }
+    }
+
+    fn set_states(&self, x: &[f64]) -> fmi3Status {
+        // SAFETY: `x.len()` values.
+        unsafe { fmi3SetContinuousStates(self.c, x.as_ptr(), x.len()) }
+    }
+
+    fn derivatives(&self, n: usize) -> Vec<f64> {
+        let mut dx = vec![0.0; n];
+        // SAFETY: `n` writable values.
+        let s = unsafe { fmi3GetContinuousStateDerivatives(self.c, dx.as_mut_ptr(), n) };
+        assert_eq!(s, OK, "{:#?}", self.messages());
+        dx
+    }
+}
+
+/// A Model Exchange instance of `info` through FMI 3.0, initialized, in Continuous-Time
+/// Mode, with the continuous states `x`.
+fn me3(info: &ModelInfo, x: &[f64]) -> Fmu3 {
+    let f = Fmu3::of(info, true);
+    f.initialize();
+    // SAFETY: live instance.
+    assert_eq!(unsafe { fmi3EnterContinuousTimeMode(f.c) }, OK);
+    assert_eq!(f.set_states(x), OK, "{:#?}", f.messages());
+    f
+}
+
+/// The same through FMI 2.0.
+fn me2(info: &ModelInfo, x: &[f64]) -> abi_support::Fmu {
+    use combining_gear::fmi2::{
+        fmi2EnterContinuousTimeMode, fmi2NewDiscreteStates, fmi2SetContinuousStates,
+    };
+    let mut a = abi_support::InstantiateArgs::new(info.identifier, false);
+    a.fmu_type = fmi2ModelExchange;
+    a.guid = Some(token(info));
+    let f = abi_support::Fmu::with_args(&a);
+    f.to_init(None);
+    assert_eq!(f.exit_init(), fmi2Status::fmi2OK);
+    let mut event = combining_gear::fmi2::me::fmi2EventInfo {
+        newDiscreteStatesNeeded: 0,
+        terminateSimulation: 0,
+        nominalsOfContinuousStatesChanged: 0,
+        valuesOfContinuousStatesChanged: 0,
+        nextEventTimeDefined: 0,
+        nextEventTime: 0.0,
+    };
+    // SAFETY: a live component, a valid fmi2EventInfo and `x.len()` values.
+    unsafe {
+        assert_eq!(fmi2NewDiscreteStates(f.c(), &mut event), fmi2Status::fmi2OK);
+        assert_eq!(fmi2EnterContinuousTimeMode(f.c()), fmi2Status::fmi2OK);
+        assert_eq!(
+            fmi2SetContinuousStates(f.c(), x.as_ptr(), x.len()),
+            fmi2Status::fmi2OK
+        );
+    }
+    f
+}
+
+/// `fmi2GetDirectionalDerivative`.
+fn directional2(f: &abi_support::Fmu, unknowns: &[u32], knowns: &[u32], seed: &[f64]) -> Vec<f64> {
+    let mut out = vec![f64::NAN; unknowns.len()];
+    // SAFETY: arrays of the counts given.
+    let s = unsafe {
+        combining_gear::fmi2::fmi2GetDirectionalDerivative(
+            f.c(),
+            unknowns.as_ptr(),
+            unknowns.len(),
+            knowns.as_ptr(),
+            knowns.len(),
+            seed.as_ptr(),
+            out.as_mut_ptr(),
+        )
+    };
+    assert_eq!(s, fmi2Status::fmi2OK, "{:#?}", f.log());
+    out
+}
+
+/// The models with continuous states, each at a state away from equilibrium (for the gear:
+/// mesh 1-3 in contact, mesh 2-3 in the gap) and with the Real inputs its Jacobian takes.
+fn jacobian_cases() -> Vec<(&'static ModelInfo, Vec<f64>, Vec<u32>)> {
+    let mut gear: Vec<f64> = (0..25).map(|i| 0.01 * (i as f64 * 0.7).sin()).collect();
+    gear[9] = 0.25;
+    gear[10] = 0.01;
+    gear[23] = 1.0 / 67.0;
+    gear[24] = 1.0;
+    vec![
+        (
+            &GEAR_INFO,
+            gear,
+            vec![GearVar::T1 as u32, GearVar::T2 as u32, GearVar::TL as u32],
+        ),
+        (&SPUR_INFO, vec![1.6, 0.4, 1.9], vec![]),
+        (&MOTOR_INFO, vec![350.0, 320.0], vec![MotorVar::W as u32]),
+        (
+            &SHAFT_INFO,
+            vec![1010.0, 0.03, 2.0, 5.0, 7.0, 9.0],
+            vec![ShaftVar::TA as u32, ShaftVar::WB as u32],
+        ),
+    ]
+}
+
+#[test]
+fn fmi3_directional_derivatives_are_the_fmi2_ones_and_the_jacobian_of_the_derivatives() {
+    for (info, x, inputs) in jacobian_cases() {
+        let id = info.identifier;
+        let n = x.len();
+        let ders: Vec<u32> = info.states().map(|(_, d)| d.vr).collect();
+        let xs: Vec<u32> = info.states().map(|(s, _)| s.vr).collect();
+        assert_eq!(ders.len(), n, "{id}");
+        let f3 = me3(info, &x);
+        let f2 = me2(info, &x);
+        // Column by column, states and inputs: FMI 2.0's numbers bit for bit.
+        let knowns: Vec<u32> = xs.iter().chain(&inputs).copied().collect();
+        let mut columns = Vec::new();
+        for &k in &knowns {
+            let a = f3
+                .directional(&ders, &[k], &[1.0], n)
+                .expect("FMI 3.0 column");
+            let b = directional2(&f2, &ders, &[k], &[1.0]);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "{id}: column of vr {k}");
+            columns.push(a);
+        }
+        // Several knowns and a subset of unknowns in another order, one call each.
+        let seed: Vec<f64> = (0..knowns.len()).map(|j| 0.5 - 0.3 * j as f64).collect();
+        let rows: Vec<u32> = ders.iter().rev().step_by(2).copied().collect();
+        let a = f3
+            .directional(&rows, &knowns, &seed, rows.len())
+            .expect("combined");
+        let b = directional2(&f2, &rows, &knowns, &seed);
+        assert_eq!(
+            a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            b.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            "{id}: combined"
+        );
+        // The state columns against central differences of fmi3GetContinuousStateDerivatives.
+        let scale = columns.iter().flatten().fold(1.0f64, |m, v| m.max(v.abs()));
+        let mut worst: f64 = 0.0;
+        for j in 0..n {
+            let h = 1e-6 * x[j].abs().max(1.0);
+            let mut plus = x.clone();
+            plus[j] += h;
+            let mut minus = x.clone();
+            minus[j] -= h;
+            assert_eq!(f3.set_states(&plus), OK);
+            let fp = f3.derivatives(n);
+            assert_eq!(f3.set_states(&minus), OK);
+            let fm = f3.derivatives(n);
+            assert_eq!(f3.set_states(&x), OK);
+            for i in 0..n {
+                let q = (fp[i] - fm[i]) / (2.0 * h);
+                worst = worst.max((columns[j][i] - q).abs() / scale);
+            }
+        }
+        println!("{id}: largest |fmi3 J - central difference| / max|J| = {worst:.1e}");
+        // Measured 1.9e-11 (CombiningGear), 2.9e-11 (SpurGearPair), 3.7e-11 (Motor),
+        // 6.9e-13 (Shaft): the rounding of the quotients; a wrong entry is off by O(1).
+        assert!(worst < 1e-7, "{id}: {worst:e}");
+    }
+}
+
+#[test]
+fn fmi3_directional_derivative_refusals_name_the_argument_and_change_nothing() {
+    let (_, x, _) = jacobian_cases().swap_remove(0);
+    let f = me3(&GEAR_INFO, &x);
+    let ders: Vec<u32> = GEAR_INFO.states().map(|(_, d)| d.vr).collect();
+    let xs: Vec<u32> = GEAR_INFO.states().map(|(s, _)| s.vr).collect();
+    let omega = GearVar::Omega as u32;
+    let refused = |unknowns: &[u32], knowns: &[u32], seed: &[f64], n: usize, parts: &[&str]| {
+        let before = f.state_bytes();
+        f.take_log();
+        assert_eq!(
+            f.directional(unknowns, knowns, seed, n),
+            Err(ERROR),
+            "{parts:?}"
+        );
+        f.assert_logged(parts);
+        assert_eq!(before, f.state_bytes(), "{parts:?} changed the instance");
+    };
+    refused(
+        &[ders[0], omega],
+        &[xs[0]],
+        &[1.0],
+        2,
+        &[
+            "fmi3GetDirectionalDerivative: unknowns[1]",
+            "(omega) is not the derivative of a continuous state",
+            "<ModelStructure><ContinuousStateDerivative>",
+        ],
+    );
+    refused(
+        &[ders[0]],
+        &[omega],
+        &[1.0],
+        1,
+        &[
+            "knowns[0]",
+            "(omega) is neither a continuous state nor a Real input",
+        ],
+    );
+    refused(
+        &[ders[0]],
+        &[0],
+        &[1.0],
+        1,
+        &["knowns[0] = 0 (time) is neither a continuous state"],
+    );
+    refused(
+        &[11001],
+        &[xs[0]],
+        &[1.0],
+        1,
+        &["unknowns[0] = 11001 (", "is neither a continuous state"],
+    );
+    refused(
+        &[ders[0]],
+        &[u32::MAX - 1],
+        &[1.0],
+        1,
+        &["unknown value reference 4294967294 in fmi3GetDirectionalDerivative"],
+    );
+    refused(
+        &[ders[0]],
+        &[xs[0], xs[24]],
+        &[1.0, f64::NAN],
+        1,
+        &["seed[1] = NaN", "(for phi)", "not finite"],
+    );
+    refused(
+        &[ders[0]],
+        &[xs[0]],
+        &[1.0, 2.0],
+        1,
+        &["nSeed = 2, but the knowns have 1 elements; allowed: 1"],
+    );
+    refused(
+        &[ders[0], ders[1]],
+        &[xs[0]],
+        &[1.0],
+        1,
+        &["nSensitivity = 1, but the unknowns have 2 elements; allowed: 2"],
+    );
+    // An array counts its elements: the recorder's 1024 values are 1024 knowns, none a state.
+    refused(
+        &[ders[0]],
+        &[3001],
+        &[1.0],
+        1,
+        &["nSeed = 1, but the knowns have 1024 elements"],
+    );
+    refused(
+        &[ders[0]],
+        &[3001],
+        &[1.0; 1024],
+        1,
+        &["is neither a continuous state nor a Real input"],
+    );
+    // NULL with a count: refused before any read.
+    let before = f.state_bytes();
+    // SAFETY: NULL pointers with counts are checked before any access.
+    let s = unsafe {
+        fmi3GetDirectionalDerivative(
+            f.c,
+            null(),
+            1,
+            xs.as_ptr(),
+            1,
+            [1.0].as_ptr(),
+            1,
+            null_mut(),
+            1,
+        )
+    };
+    assert_eq!(s, ERROR);
+    f.assert_logged(&["fmi3GetDirectionalDerivative: argument unknowns is NULL"]);
+    assert_eq!(before, f.state_bytes());
+    // Empty lists: a legal call that computes nothing.
+    assert_eq!(f.directional(&[], &[], &[], 0), Ok(vec![]));
+
+    // In the wrong state: illegal, named as such.
+    let g = Fmu3::of(&GEAR_INFO, true);
+    let before = g.state_bytes();
+    assert_eq!(g.directional(&[ders[0]], &[xs[0]], &[1.0], 1), Err(ERROR));
+    g.assert_logged(&["fmi3GetDirectionalDerivative is not allowed in state Instantiated"]);
+    assert_eq!(before, g.state_bytes());
+    // SAFETY: live instance.
+    assert_eq!(unsafe { fmi3Terminate(f.c) }, OK);
+    assert!(
+        f.directional(&[ders[0]], &[xs[0]], &[1.0], 1).is_ok(),
+        "Terminated reads"
+    );
+    // Co-Simulation does not provide it, nor Load (no continuous states).
+    let cs = Fmu3::of(&GEAR_INFO, false);
+    cs.initialize();
+    assert_eq!(cs.directional(&[ders[0]], &[xs[0]], &[1.0], 1), Err(ERROR));
+    cs.assert_logged(&[
+        "fmi3GetDirectionalDerivative is not provided",
+        "providesDirectionalDerivatives is false in Co-Simulation",
+    ]);
+    let load = me3(&LOAD_INFO, &[]);
+    assert_eq!(
+        load.directional(&[LoadVar::TL as u32], &[LoadVar::W as u32], &[1.0], 1),
+        Err(ERROR)
+    );
+    load.assert_logged(&[
+        "fmi3GetDirectionalDerivative is not provided",
+        "providesDirectionalDerivatives is false for a model without continuous states",
+    ]);
+}
+
+#[test]
+fn load_in_fmi3_model_exchange_has_an_empty_state_vector_and_its_cosimulation_torque() {
+    let me = me3(&LOAD_INFO, &[]);
+    let cs = Fmu3::of(&LOAD_INFO, false);
+    cs.initialize();
+    let mut n = 7usize;
+    // SAFETY: valid out-pointers; NULL arrays with counts of 0.
+    unsafe {
+        assert_eq!(fmi3GetNumberOfContinuousStates(me.c, &mut n), OK);
+        assert_eq!(n, 0);
+        assert_eq!(fmi3GetNumberOfEventIndicators(me.c, &mut n), OK);
+        assert_eq!(n, 0);
+        assert_eq!(fmi3GetContinuousStates(me.c, null_mut(), 0), OK);
+        assert_eq!(fmi3GetContinuousStateDerivatives(me.c, null_mut(), 0), OK);
+        assert_eq!(fmi3GetNominalsOfContinuousStates(me.c, null_mut(), 0), OK);
+        assert_eq!(fmi3GetEventIndicators(me.c, null_mut(), 0), OK);
+        assert_eq!(fmi3SetContinuousStates(me.c, null(), 0), OK);
+        assert_eq!(
+            fmi3GetContinuousStateDerivatives(me.c, [0.0].as_mut_ptr(), 1),
+            ERROR
+        );
+    }
+    me.assert_logged(&[
+        "fmi3GetContinuousStateDerivatives: nContinuousStates = 1, but Load has 0 continuous states",
+    ]);
+    let tl = [LoadVar::TL as u32];
+    let h = 1e-3;
+    for (k, w) in [373.73, -12.5, 0.0, 2000.0].into_iter().enumerate() {
+        let t = (k + 1) as f64 * h;
+        // SAFETY: live instance.
+        assert_eq!(unsafe { fmi3SetTime(me.c, t) }, OK);
+        assert_eq!(me.set(&[LoadVar::W as u32], &[w]), OK);
+        let mut e = [9u8; 2];
+        // SAFETY: valid out-pointers.
+        assert_eq!(
+            unsafe { fmi3CompletedIntegratorStep(me.c, fmi3False, &mut e[0], &mut e[1]) },
+            OK
+        );
+        assert_eq!(e, [0, 0]);
+        assert_eq!(cs.set(&[LoadVar::W as u32], &[w]), OK);
+        assert_eq!(cs.do_step(k as f64 * h, h).0, OK);
+        assert_eq!(me.get(&tl, 1), cs.get(&tl, 1), "w = {w}");
+        assert_eq!(me.get(&[0], 1), Ok(vec![t]), "time");
+    }
+    // A bad input: the message of Co-Simulation, nothing changed.
+    let before = me.state_bytes();
+    me.take_log();
+    cs.take_log();
+    assert_eq!(me.set(&[LoadVar::W as u32], &[1e200]), ERROR);
+    assert_eq!(cs.set(&[LoadVar::W as u32], &[1e200]), ERROR);
+    assert_eq!(me.take_log(), cs.take_log());
+    assert_eq!(before, me.state_bytes());
 }
