@@ -275,6 +275,121 @@ def test_model_exchange_refusals(fmus):
 
 
 # --------------------------------------------------------------------------------------------
+# Directional derivatives (Model Exchange)
+# --------------------------------------------------------------------------------------------
+
+
+def model3(fmus, version, model="CombiningGear", name="dd"):
+    """A Model Exchange instance through fmpy's FMI 3 (or FMI 2) class, in Continuous-Time
+    Mode."""
+    from fmpy.fmi2 import FMU2Model
+    path, md, unzipdir = fmus[version, model]
+    cls = FMU3Model if version == "3" else FMU2Model
+    m = cls(guid=md.guid, unzipDirectory=unzipdir,
+            modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
+    m.instantiate()
+    if version == "2":
+        m.setupExperiment(startTime=0.0)
+        m.enterInitializationMode()
+    else:
+        m.enterInitializationMode(startTime=0.0)
+    m.exitInitializationMode()
+    if version == "2":
+        m.newDiscreteStates()
+    else:
+        m.updateDiscreteStates()
+    m.enterContinuousTimeMode()
+    return m
+
+
+def test_fmi3_directional_derivatives_are_fmi2s_and_the_jacobian(fmus):
+    md2, md3 = fmus["2", "CombiningGear"][1], fmus["3", "CombiningGear"][1]
+    # fmpy reads only FMI 2.0's providesDirectionalDerivative: FMI 3.0's flags from the XML.
+    import xml.etree.ElementTree as ET
+    import zipfile
+    with zipfile.ZipFile(fmus["3", "CombiningGear"][0]) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    assert root.find("ModelExchange").get("providesDirectionalDerivatives") == "true"
+    assert root.find("CoSimulation").get("providesDirectionalDerivatives") == "false"
+    assert md2.modelExchange.providesDirectionalDerivative
+    states = [d.variable.derivative.valueReference for d in md3.derivatives]
+    ders = [d.variable.valueReference for d in md3.derivatives]
+    assert ders == [d.variable.valueReference for d in md2.derivatives]
+    m2, m3 = model3(fmus, "2", name="dd2"), model3(fmus, "3", name="dd3")
+    try:
+        n = len(states)
+        x = np.zeros(n)
+        x[:22] = 0.01 * np.sin(0.7 * np.arange(22))
+        x[9], x[10], x[23], x[24] = 0.25, 0.01, 1 / 67, 1.0  # mesh 1-3 in contact, 2-3 in the gap
+        m2.setContinuousStates((ctypes.c_double * n)(*x), n)
+        m3.setContinuousStates((ctypes.c_double * n)(*x), n)
+        v = vrs(fmus, "3")
+        knowns = states + [v[t].valueReference for t in ("T1", "T2", "TL")]
+        jacobian = []
+        for k in knowns:
+            a = m3.getDirectionalDerivative(ders, [k], [1.0])
+            assert a == m2.getDirectionalDerivative(ders, [k], [1.0]), k  # bit for bit
+            jacobian.append(a)
+        jacobian = np.array(jacobian).T
+        seed = list(np.linspace(-1.0, 1.0, len(knowns)))
+        assert m3.getDirectionalDerivative(ders, knowns, seed) == \
+            m2.getDirectionalDerivative(ders, knowns, seed)
+        # Central differences of fmi3GetContinuousStateDerivatives in each state.
+        difference = np.empty((n, n))
+        h = 1e-6
+        for j in range(n):
+            rates = []
+            for sign in (1.0, -1.0):
+                y = x.copy()
+                y[j] += sign * h
+                m3.setContinuousStates((ctypes.c_double * n)(*y), n)
+                dx = (ctypes.c_double * n)()
+                m3.getContinuousStateDerivatives(dx, n)
+                rates.append(np.array(dx))
+            difference[:, j] = (rates[0] - rates[1]) / (2 * h)
+        scale = np.abs(jacobian).max()
+        error = np.abs(jacobian[:, :n] - difference).max() / scale
+        print(f"CombiningGear FMI 3.0: largest |J - central difference| / max|J| = {error:.1e}")
+        assert error < 1e-8
+    finally:
+        for m in (m2, m3):
+            m.terminate()
+            m.freeInstance()
+
+
+def test_fmi3_directional_derivative_refusals(fmus):
+    path, md, unzipdir = fmus["3", "CombiningGear"]
+    messages = Messages()
+    m = FMU3Model(guid=md.guid, unzipDirectory=unzipdir,
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="dd-bad")
+    m.instantiate(logMessage=messages.callback)
+    try:
+        v = vrs(fmus, "3")
+        der, phi = v["der(delta13_rate)"].valueReference, v["phi"].valueReference
+        with pytest.raises(FMICallException):
+            m.getDirectionalDerivative([der], [phi], [1.0])
+        assert "fmi3GetDirectionalDerivative is not allowed in state Instantiated" in \
+            messages.errors()[-1]
+        m.enterInitializationMode(startTime=0.0)
+        m.exitInitializationMode()
+        m.enterContinuousTimeMode()
+        with pytest.raises(FMICallException):
+            m.getDirectionalDerivative([v["omega"].valueReference], [phi], [1.0])
+        assert "unknowns[0] = {} (omega) is not the derivative".format(
+            v["omega"].valueReference) in messages.errors()[-1]
+        with pytest.raises(FMICallException):
+            m.getDirectionalDerivative([der], [phi], [float("nan")])
+        assert "seed[0] = NaN" in messages.errors()[-1]
+        with pytest.raises(FMICallException):
+            m.getDirectionalDerivative([der], [phi], [1.0], nSensitivity=2)
+        assert "nSensitivity = 2, but the unknowns have 1 elements" in messages.errors()[-1]
+        assert m.getDirectionalDerivative([der], [v["T1"].valueReference], [1.0])[0] > 0
+    finally:
+        m.terminate()
+        m.freeInstance()
+
+
+# --------------------------------------------------------------------------------------------
 # FMU state
 # --------------------------------------------------------------------------------------------
 

@@ -1,6 +1,7 @@
 """The native drivetrain partners Motor, Shaft and Load, each alone: step responses with known
-answers through fmpy, and the packaged binaries loaded by a C program (tests/partners/driver.c,
-compiled here with gcc) outside any Python process: life cycle, refusals, state round trip.
+answers through fmpy, Model Exchange (fmpy's CVode) against Co-Simulation, and the packaged
+binaries loaded by a C program (tests/partners/driver.c, compiled here with gcc) outside any
+Python process: life cycle, refusals, state round trip.
 
 The FMUs are those ``./scripts/package`` writes to ``target/fmu``."""
 
@@ -202,6 +203,49 @@ def test_model_exchange_with_cvode_agrees_with_the_cosimulation_rk4(fmus, model)
     assert md.modelExchange is not None and md.modelExchange.providesDirectionalDerivative
 
 
-def test_load_is_co_simulation_only(fmus):
-    # No state: its torque is a function of its input, offered through Co-Simulation.
-    assert read_model_description(str(fmus["Load"])).modelExchange is None
+# Load in Model Exchange: no continuous states (fmpy's CVode runs on a dummy state); its
+# torque at each output point is the curve at the input fmpy set there, as in Co-Simulation,
+# where it is the curve at the input held over the step that ended there.
+LOAD = {"T0": 50.0, "c1": 0.2, "c2": 3e-3}
+
+
+def load_curve(w):
+    return LOAD["T0"] + LOAD["c1"] * w + LOAD["c2"] * w * np.abs(w)
+
+
+@pytest.mark.parametrize("version", ["2", "3"])
+def test_load_in_model_exchange_gives_its_co_simulation_torque(fmus, version):
+    from fmpy import simulate_fmu
+    path = fmus["Load"] if version == "2" else REPO / "target" / "fmu" / "fmi3" / "Load.fmu"
+    md = read_model_description(str(path))
+    assert md.modelExchange is not None and md.numberOfContinuousStates == 0
+    assert md.numberOfEventIndicators == 0
+    # No state derivatives, so no directional derivatives (fmpy reads only FMI 2.0's flag).
+    with zipfile.ZipFile(path) as z:
+        me_element = z.read("modelDescription.xml").decode().split("<ModelExchange ")[1]
+    flag = "providesDirectionalDerivative" + ("s" if version == "3" else "") + '="false"'
+    assert flag in me_element.split("/>")[0]
+    # The speed ramps through zero and back: both branches of w |w|.
+    signal = np.array([(0.0, -300.0), (0.05, 400.0), (0.1, -100.0)],
+                      dtype=[("time", np.float64), ("w", np.float64)])
+    runs = {kind: simulate_fmu(str(path), fmi_type=kind, start_values=LOAD, input=signal,
+                               stop_time=0.1, output_interval=1e-3, output=["w", "TL"])
+            for kind in ("ModelExchange", "CoSimulation")}
+    me, cs = runs["ModelExchange"], runs["CoSimulation"]
+    for kind, r in runs.items():
+        assert len(r) >= 100, kind
+        worst = np.max(np.abs(r["TL"] - load_curve(r["w"])))
+        assert worst <= 1e-12 * np.max(np.abs(r["TL"])), (kind, worst)
+    # ME reads the input at the output time itself: the ramp of the signal.
+    want_w = np.interp(me["time"], signal["time"], signal["w"])
+    assert np.max(np.abs(me["w"] - want_w)) < 1e-9
+    # CS holds each input over a step, so its row k + 1 is ME's row k, bit for bit.
+    assert np.array_equal(me["time"], cs["time"])
+    for name in ("w", "TL"):
+        assert np.array_equal(cs[name][1:], me[name][:-1]), name
+    # With a constant input the two are bit for bit the same.
+    const = {kind: simulate_fmu(str(path), fmi_type=kind, start_values=dict(LOAD, w=373.73),
+                                stop_time=0.01, output_interval=1e-3, output=["TL"])
+             for kind in ("ModelExchange", "CoSimulation")}
+    assert np.array_equal(const["ModelExchange"]["TL"], const["CoSimulation"]["TL"])
+    assert np.unique(const["ModelExchange"]["TL"]).tolist() == [load_curve(373.73)]
