@@ -9,11 +9,15 @@
  * terminate path -> free; Model Exchange: instantiate -> initialize -> updateDiscreteStates ->
  * Continuous-Time Mode -> 20 Euler steps of setTime / setContinuousStates /
  * getContinuousStateDerivatives / getEventIndicators / completedIntegratorStep, a wrong count
- * refused -> enterEventMode -> get/set FMU state -> doStep refused -> terminate -> free.
+ * refused -> getDirectionalDerivative (the column of the state STATE_VR in the row DER_VR;
+ * a wrong nSeed, a NaN seed and an unknown that is no derivative refused) -> enterEventMode ->
+ * get/set FMU state -> doStep refused -> terminate -> free.
  * Exit status: 0 when every call returned what it should, 1 otherwise.
  *
  * usage: fmi3_driver LIBRARY CYCLES TOKEN NSTATES NINDICATORS RECORDER_VR RECORD_POINCARE_VR
+ *        DER_VR STATE_VR
  */
+#include <math.h>
 #include <dlfcn.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -42,13 +46,14 @@ static int failures = 0;
 #define EXPECT(cond) do { if (!(cond)) { fprintf(stderr, "line %d: %s\n", __LINE__, #cond); failures++; } } while (0)
 
 int main(int argc, char **argv) {
-    if (argc != 8) { fprintf(stderr, "usage: fmi3_driver LIBRARY CYCLES TOKEN NSTATES NINDICATORS RECORDER_VR RECORD_POINCARE_VR\n"); return 2; }
+    if (argc != 10) { fprintf(stderr, "usage: fmi3_driver LIBRARY CYCLES TOKEN NSTATES NINDICATORS RECORDER_VR RECORD_POINCARE_VR DER_VR STATE_VR\n"); return 2; }
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
     int cycles = atoi(argv[2]);
     const char *token = argv[3];
     size_t nx = (size_t)atoi(argv[4]), nz = (size_t)atoi(argv[5]);
     uint32_t recorder = (uint32_t)atoi(argv[6]), record_vr = (uint32_t)atoi(argv[7]);
+    uint32_t der_vr = (uint32_t)atoi(argv[8]), state_vr = (uint32_t)atoi(argv[9]);
 
     inst (*cs_new)(const char *, const char *, const char *, bool, bool, bool, bool,
                    const uint32_t *, size_t, void *, log_t, void *) = sym("fmi3InstantiateCoSimulation");
@@ -81,6 +86,8 @@ int main(int argc, char **argv) {
     status (*get_x)(inst, double *, size_t) = sym("fmi3GetContinuousStates");
     status (*get_dx)(inst, double *, size_t) = sym("fmi3GetContinuousStateDerivatives");
     status (*get_z)(inst, double *, size_t) = sym("fmi3GetEventIndicators");
+    status (*directional)(inst, const uint32_t *, size_t, const uint32_t *, size_t,
+                          const double *, size_t, double *, size_t) = sym("fmi3GetDirectionalDerivative");
 
     const uint32_t time_vr = 0;
     double *x = calloc(nx, sizeof *x), *dx = calloc(nx, sizeof *dx), *z = calloc(nz, sizeof *z);
@@ -146,6 +153,12 @@ int main(int argc, char **argv) {
             EXPECT(completed(m, 1, &a, &b) == 0);
         }
         EXPECT(set_x(m, x, nx - 1) == 3);
+        double seed[2] = {1.0, NAN}, sensitivity = NAN;
+        EXPECT(directional(m, &der_vr, 1, &state_vr, 1, seed, 1, &sensitivity, 1) == 0);
+        EXPECT(isfinite(sensitivity));
+        EXPECT(directional(m, &der_vr, 1, &state_vr, 1, seed, 2, &sensitivity, 1) == 3);
+        EXPECT(directional(m, &der_vr, 1, &state_vr, 1, seed + 1, 1, &sensitivity, 1) == 3);
+        EXPECT(directional(m, &state_vr, 1, &state_vr, 1, seed, 1, &sensitivity, 1) == 3);
         EXPECT(enter_event(m) == 0);
         void *ms = NULL;
         EXPECT(get_state(m, &ms) == 0);

@@ -6,7 +6,8 @@
  * known answer -> refused calls (a fixed parameter after initialization, a step from the
  * wrong time) -> getFMUstate -> serialize -> deserialize -> step -> setFMUstate -> the same
  * step again, bit-identical -> corrupted state refused -> reset -> re-initialize -> step ->
- * terminate -> freeInstance. The known answers:
+ * terminate -> freeInstance; for Load then a Model Exchange life cycle (no continuous states;
+ * see run_load_model_exchange). The known answers:
  *
  *   Load:  TL = T0 + c1 w + c2 w|w| at T0 = 100, c1 = 0.5, c2 = 0.01 for w = 20, -30;
  *   Motor: at the set-point the torque holds; with the shaft 10 rad/s below it the torque
@@ -120,6 +121,61 @@ static int run_model(fmi2Component c, const char *model, double *t, double *h,
     return 2;
 }
 
+/* Load in Model Exchange (no continuous states): instantiate -> the parameters -> initialize
+ * -> newDiscreteStates -> Continuous-Time Mode -> for w = 20, -30: setTime, setReal w,
+ * getContinuousStates / getDerivatives / getNominals / getEventIndicators of length 0
+ * (NULL arrays), setContinuousStates of length 0, completedIntegratorStep, the torque
+ * against the curve -> refused: a state vector of length 1, a non-finite input,
+ * fmi2GetDirectionalDerivative (not provided), fmi2DoStep (Co-Simulation) -> get/set FMU
+ * state -> event mode -> terminate -> free. */
+static int run_load_model_exchange(const char *guid, int report) {
+    fmi2Component c = fmi2Instantiate("load-me", 0, guid, NULL, &fmi2_callbacks, 0, 0);
+    CHECK(c != NULL, "Load: fmi2Instantiate(fmi2ModelExchange) returned NULL");
+    EXPECT(fmi2_setup_and_enter(c), 0);
+    EXPECT(set1(c, L_T0, 100.0), 0);
+    EXPECT(set1(c, L_C1, 0.5), 0);
+    EXPECT(set1(c, L_C2, 0.01), 0);
+    EXPECT(fmi2ExitInitializationMode(c), 0);
+    fmi2EventInfo info;
+    EXPECT(fmi2NewDiscreteStates(c, &info), 0);
+    CHECK(!info.newDiscreteStatesNeeded && !info.nextEventTimeDefined, "Load: an event asked for");
+    EXPECT(fmi2EnterContinuousTimeMode(c), 0);
+    double worst = 0.0, ws[2] = {20.0, -30.0}, one = 0.0;
+    int enter = 7, terminate = 7;
+    for (int k = 0; k < 2; k++) {
+        EXPECT(fmi2SetTime(c, (k + 1) * 1e-3), 0);
+        EXPECT(set1(c, L_W, ws[k]), 0);
+        EXPECT(fmi2GetContinuousStates(c, NULL, 0), 0);
+        EXPECT(fmi2GetDerivatives(c, NULL, 0), 0);
+        EXPECT(fmi2GetNominalsOfContinuousStates(c, NULL, 0), 0);
+        EXPECT(fmi2GetEventIndicators(c, NULL, 0), 0);
+        EXPECT(fmi2SetContinuousStates(c, NULL, 0), 0);
+        EXPECT(fmi2CompletedIntegratorStep(c, 1, &enter, &terminate), 0);
+        CHECK(!enter && !terminate, "Load: completedIntegratorStep asked for an event or the end");
+        double want = 100.0 + 0.5 * ws[k] + 0.01 * ws[k] * fabs(ws[k]);
+        worst = fmax(worst, fabs(get1(c, L_TL) - want));
+    }
+    if (report) printf("Load (Model Exchange): largest |TL - (T0 + c1 w + c2 w|w|)| = %.3g N.m\n", worst);
+    CHECK(worst <= 1e-12, "Load (Model Exchange): TL off by %g N.m", worst);
+    EXPECT(fmi2SetContinuousStates(c, &one, 1), 3);
+    EXPECT(fmi2GetDerivatives(c, &one, 1), 3);
+    EXPECT(set1(c, L_W, 1e200), 3);                   /* TL would be +inf */
+    fmi2ValueReference tl = L_TL, w = L_W;
+    double seed = 1.0, out = 0.0;
+    EXPECT(fmi2GetDirectionalDerivative(c, &tl, 1, &w, 1, &seed, &out), 3);
+    EXPECT(fmi2DoStep(c, 2e-3, 1e-3, 1), 3);
+    fmi2FMUstate saved = NULL;
+    EXPECT(fmi2GetFMUstate(c, &saved), 0);
+    EXPECT(set1(c, L_W, 55.0), 0);
+    EXPECT(fmi2SetFMUstate(c, saved), 0);
+    CHECK(get1(c, L_TL) == 100.0 - 15.0 - 9.0, "Load: the restored state gave TL = %.17g", get1(c, L_TL));
+    EXPECT(fmi2FreeFMUstate(c, &saved), 0);
+    EXPECT(fmi2EnterEventMode(c), 0);
+    EXPECT(fmi2Terminate(c), 0);
+    fmi2FreeInstance(c);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     if (argc != 5) { fprintf(stderr, "usage: %s LIBRARY GUID Motor|Load|Shaft CYCLES\n", argv[0]); return 2; }
     library_t lib = fmi2_load(argv[1]);
@@ -162,6 +218,10 @@ int main(int argc, char **argv) {
         EXPECT(fmi2DoStep(c, 0.0, 1e-4, 1), 0);
         EXPECT(fmi2Terminate(c), 0);
         fmi2FreeInstance(c);
+        if (strcmp(model, "Load") == 0) {
+            rc = run_load_model_exchange(argv[2], cycle == cycles - 1);
+            if (rc) return rc;
+        }
     }
     printf("partner driver: %s, %d cycles, %lu log messages\n", model, cycles, messages);
     close_library(lib);
