@@ -100,6 +100,51 @@ fn short_run_setters() {
     assert!(s.ok_per_function[F::SetReal.index()] > 0);
 }
 
+/// Calls per seed of the short FMI 3.0 run (`FUZZ3_CALLS` overrides).
+fn short_calls3() -> u64 {
+    env_or("FUZZ3_CALLS", 5_000)
+}
+
+/// The short FMI 3.0 run: every function called, in every state it can be called in, and
+/// succeeding where it can.
+#[test]
+fn short_run_fmi3_seeds_1_4() {
+    use fuzz_support::fmi3::{api3_from_env, oracle::State3, oracle::F3, run_seed3, Stats3};
+    let api = api3_from_env();
+    let mut s = Stats3::default();
+    for seed in 1..5 {
+        s.add(&run_seed3(&api, seed, short_calls3()));
+    }
+    println!("{}", s.report());
+    for f in F3::ALL {
+        assert!(
+            s.per_function[f.index()] > 0,
+            "{} never called\n{}",
+            f.name(),
+            s.report()
+        );
+        let never_ok = matches!(
+            f,
+            F3::EnterStepMode | F3::Unprovided | F3::GetDirectionalDerivative
+        );
+        if !never_ok {
+            assert!(
+                s.ok_per_function[f.index()] > 0,
+                "{} never succeeded\n{}",
+                f.name(),
+                s.report()
+            );
+        }
+    }
+    for st in State3::ALL {
+        assert!(
+            s.states_seen[st.index()] > 0,
+            "{st:?} never reached\n{}",
+            s.report()
+        );
+    }
+}
+
 /// The long run of `scripts/fuzz`: seeds from `FUZZ_SEED` (default 1000) for
 /// `FUZZ_SECONDS` (default 60) seconds, `FUZZ_CALLS` calls per seed; prints the totals.
 #[test]
@@ -109,12 +154,15 @@ fn fuzz_long() {
     let first: u64 = env_or("FUZZ_SEED", 1000);
     let calls = short_calls();
     let api = api_from_env();
+    let api3 = fuzz_support::fmi3::api3_from_env();
     let t0 = Instant::now();
     let mut total = Stats::default();
+    let mut total3 = fuzz_support::fmi3::Stats3::default();
     let mut seed = first;
     while t0.elapsed() < Duration::from_secs_f64(seconds) {
         let config = Config::for_seed(seed);
         total.add(&run_seed(&api, seed, calls, config));
+        total3.add(&fuzz_support::fmi3::run_seed3(&api3, seed, calls / 4));
         seed += 1;
     }
     println!(
@@ -124,6 +172,7 @@ fn fuzz_long() {
         t0.elapsed().as_secs_f64(),
         total.report()
     );
+    println!("{}", total3.report());
 }
 
 /// Exploration: runs seeds `FUZZ_SEED..FUZZ_SEED+FUZZ_SEEDS`, each until its first

@@ -74,6 +74,15 @@ macro_rules! fmi3_functions {
 
 const ANY_CS: u16 = mask::ANY;
 const ANY_ME: u16 = me_mask::ANY;
+/// The Model Exchange states the vectors of the model may be read in (FMI 3.0 §2.3: the
+/// lists of Initialization Mode, Event Mode and Terminated; §3.2: Continuous-Time Mode),
+/// Error being Terminated in FMI 3.0. Unlike FMI 2.0, the nominals are not read in
+/// Instantiated, and the derivatives also in Initialization Mode.
+const ME_VECTORS: u16 = State::InitializationMode.bit()
+    | State::EventMode.bit()
+    | State::ContinuousTimeMode.bit()
+    | State::Terminated.bit()
+    | State::Error.bit();
 
 fmi3_functions! {
     SetDebugLogging: Both, ANY_CS, ANY_ME;
@@ -135,12 +144,12 @@ fmi3_functions! {
     UpdateDiscreteStates: Both, 0, State::EventMode.bit();
     EnterContinuousTimeMode: ModelExchange, 0, State::EventMode.bit();
     CompletedIntegratorStep: ModelExchange, 0, State::ContinuousTimeMode.bit();
-    SetTime: ModelExchange, 0, me_mask::MODES;
+    SetTime: ModelExchange, 0, State::ContinuousTimeMode.bit();
     SetContinuousStates: ModelExchange, 0, State::ContinuousTimeMode.bit();
-    GetContinuousStateDerivatives: ModelExchange, 0, me_mask::DERIVATIVES;
+    GetContinuousStateDerivatives: ModelExchange, 0, ME_VECTORS;
     GetEventIndicators: ModelExchange, 0, me_mask::GET;
     GetContinuousStates: ModelExchange, 0, me_mask::GET;
-    GetNominalsOfContinuousStates: ModelExchange, 0, me_mask::NOMINALS;
+    GetNominalsOfContinuousStates: ModelExchange, 0, ME_VECTORS;
     GetNumberOfEventIndicators: ModelExchange, 0, ANY_ME;
     GetNumberOfContinuousStates: ModelExchange, 0, ANY_ME;
     EnterStepMode: CoSimulation, 0, 0;
@@ -257,6 +266,19 @@ mod tests {
                 assert_ne!(f.name(), g.name());
             }
         }
+    }
+
+    #[test]
+    fn model_exchange_vectors_and_time_follow_the_fmi3_lists() {
+        use Fmi3Function::*;
+        let allows = |f: Fmi3Function, s: State| f.allowed_in_model_exchange() & s.bit() != 0;
+        for f in [GetContinuousStateDerivatives, GetNominalsOfContinuousStates] {
+            assert!(!allows(f, State::Instantiated), "{f:?}");
+            assert!(allows(f, State::InitializationMode), "{f:?}");
+            assert!(allows(f, State::Terminated), "{f:?}");
+        }
+        assert!(allows(SetTime, State::ContinuousTimeMode));
+        assert!(!allows(SetTime, State::EventMode));
     }
 
     #[test]

@@ -57,6 +57,7 @@ mod calls;
 pub mod checks;
 pub mod config;
 pub mod driver;
+pub mod fmi3;
 pub mod format;
 pub mod generators;
 pub mod log;
