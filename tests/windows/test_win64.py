@@ -59,6 +59,9 @@ def _project_fmus() -> list[Path]:
 
 
 FMUS = _project_fmus()
+FMI3_DIR = FMU_DIR / "fmi3"
+FMI3_FMUS = sorted(FMI3_DIR.glob("*.fmu"))
+FMI3_STEPS = 20  # mesh periods (Co-Simulation steps), each 1024 Euler steps in Model Exchange
 
 
 def _build(cmd: list[str]) -> None:
@@ -78,6 +81,10 @@ def drivers() -> tuple[Path, Path]:
     _build([MINGW, *flags, "-D__USE_MINGW_ANSI_STDIO=1", "-static", "-o", str(windows), str(src)])
     _build([MINGW, *flags, "-shared", "-o", str(BUILD / "bcryptprimitives.dll"), str(shim),
             "-ladvapi32"])
+    src3 = HERE / "driver3.c"
+    _build(["gcc", *flags, "-o", str(BUILD / "driver3"), str(src3), "-ldl"])
+    _build([MINGW, *flags, "-D__USE_MINGW_ANSI_STDIO=1", "-static", "-o",
+            str(BUILD / "driver3.exe"), str(src3)])
     return native, windows
 
 
@@ -189,6 +196,59 @@ def test_win64_under_wine_equals_linux64(fmu: Path, drivers, tmp_path: Path) -> 
         assert last[1] == str(STEPS)
         assert last[2] == [line for line in win_lines if line.startswith("s ")][-1].split()[2]
         assert int(last[2], 16) != 0
+
+
+def _spec3(md: ET.Element) -> str:
+    """driver3's specification of one FMI 3.0 model, from its modelDescription.xml."""
+    variables = md.find("ModelVariables")
+    assert variables is not None
+    outputs = [v for v in variables.findall("Float64")
+               if v.get("causality") == "output" and v.find("Dimension") is None]
+    assert outputs, "the model has no scalar Float64 output"
+    experiment = md.find("DefaultExperiment")
+    assert experiment is not None and experiment.get("stepSize")
+    lines = [f"token {md.get('instantiationToken')}",
+             f"step {float(experiment.get('stepSize'))!r}",
+             f"steps {FMI3_STEPS}",
+             "sample " + " ".join(v.get("valueReference") for v in outputs)]
+    if md.find("ModelExchange") is not None:
+        structure = md.find("ModelStructure")
+        lines.append(f"me {len(structure.findall('ContinuousStateDerivative'))} "
+                     f"{len(structure.findall('EventIndicator'))}")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("fmu", FMI3_FMUS, ids=[fmu.stem for fmu in FMI3_FMUS])
+def test_fmi3_win64_under_wine_equals_linux64(fmu: Path, drivers, tmp_path: Path) -> None:
+    """The FMI 3.0 FMU: a Co-Simulation life cycle and, where declared, a Model Exchange one
+    (tests/windows/driver3.c) give the same bits on x86_64-windows under Wine as on
+    x86_64-linux."""
+    identifier = fmu.stem
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(tmp_path / "fmu")
+        md = ET.fromstring(z.read("modelDescription.xml"))
+    spec = tmp_path / "spec.txt"
+    spec.write_text(_spec3(md))
+    binaries = tmp_path / "fmu" / "binaries"
+    so = binaries / "x86_64-linux" / f"{identifier}.so"
+    dll = binaries / "x86_64-windows" / f"{identifier}.dll"
+    assert so.is_file() and dll.is_file(), sorted(p.name for p in binaries.iterdir())
+    linux, t_linux = _run([str(BUILD / "driver3"), str(so), str(spec)], tmp_path, 300)
+    win, t_win = _run([WINE, str(BUILD / "driver3.exe"), _windows_path(dll),
+                       _windows_path(spec)], BUILD, WINE_TIMEOUT)
+    print(f"{identifier} FMI 3.0: linux64 {t_linux:.1f} s, win64 under Wine {t_win:.1f} s")
+    linux_lines = linux.splitlines()
+    win_lines = [line.rstrip("\r") for line in win.splitlines()]
+    assert linux_lines[-1] == "done: 0 failure(s)", linux_lines[-1]
+    assert len([line for line in linux_lines if line.startswith("cs ")]) == FMI3_STEPS
+    me = md.find("ModelExchange") is not None
+    assert len([line for line in linux_lines if line.startswith("me ")]) == (FMI3_STEPS if me else 0)
+    # The refusals (fmi3DoStep before initialization, fmi3EnterEventMode in Co-Simulation,
+    # fmi3SetTime in Instantiated) were logged.
+    assert len([line for line in linux_lines if line.startswith("log 3 ")]) >= (3 if me else 2)
+    for k, (a, b) in enumerate(zip(linux_lines, win_lines)):
+        assert a == b, f"line {k + 1} differs:\nlinux64: {a}\nwin64:   {b}"
+    assert len(linux_lines) == len(win_lines), (len(linux_lines), len(win_lines))
 
 
 def test_the_shim_is_what_lets_the_dll_load_under_wine(drivers, tmp_path: Path) -> None:
