@@ -1310,7 +1310,11 @@ impl<'a> Fuzzer3<'a> {
         if s != OK && written > 0 || s == OK && out[n].to_bits() != 0x7ff8_dead_beef_0002 {
             self.fail(format!("{what}: {s:?} and wrote {written} values"));
         }
-        if s == OK && f == F3::GetNominalsOfContinuousStates && out[..n].iter().any(|&v| !(v > 0.0))
+        if s == OK
+            && f == F3::GetNominalsOfContinuousStates
+            && out[..n]
+                .iter()
+                .any(|v| v.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater))
         {
             self.fail(format!("{what}: a nominal not > 0"));
         }
