@@ -2,8 +2,7 @@
 and Euler solvers) on the packaged FMUs, when ``FMUSIM`` names its binary; skipped
 otherwise (fmusim is not a dependency: build it from modelica/Reference-FMUs).
 
-- every FMU it runs in every interface the FMU declares, and refuses the interface Load
-  does not declare;
+- every FMU it runs in every interface the FMU declares (and refuses one it does not);
 - its Co-Simulation of CombiningGear gives fmpy's ``simulate_fmu`` Co-Simulation outputs
   (the same FMU, called the same way: equal to 1e-12 relative);
 - its Model Exchange run with CVode at rtol 1e-8 agrees with Co-Simulation at the grid
