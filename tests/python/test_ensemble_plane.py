@@ -99,6 +99,16 @@ def test_small_ensembles_and_a_period_axis():
     assert_same(alone, members)
 
 
+@pytest.mark.parametrize("excitation,members", [(1, 5), (2, 0)])
+def test_time_excitation_set_explicitly_still_uses_ensembles(excitation, members):
+    # excitation = 1 is time excitation (the default): the cells are members; 2 is angle
+    # excitation, whose mesh period follows each member's state: cell by cell.
+    alone, got = both(spec_for(X, "TL:-1:1:1", lyapunov=0, rows=1, transient=40, record=40,
+                               settings=(("omega", 0.86), ("excitation", excitation))))
+    assert got["members"] == members
+    assert_same(alone, got)
+
+
 def test_continuation_runs_cell_by_cell():
     alone, members = both(spec_for(X, "TL:-1:1:1", lyapunov=0, init="continuation", rows=1,
                                    transient=40, record=40))

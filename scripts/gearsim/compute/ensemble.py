@@ -85,6 +85,17 @@ def _truthy(value: Any) -> bool:
     return bool(parse_value(value, "Boolean"))
 
 
+def _time_excitation(value: Any) -> bool:
+    """Whether an ``excitation`` value is time excitation (1, the default; 2 is angle)."""
+    text = str(value).strip().lower()
+    if text == "time":
+        return True
+    try:
+        return float(text) == 1.0
+    except ValueError:
+        return False
+
+
 def reason_not(fmu, axes: Sequence[str], settings: Mapping[str, Any], lyapunov: int,
                switchable: bool) -> str | None:
     """Why cells with per-cell values of ``axes`` and the common ``settings`` cannot be members
@@ -102,8 +113,7 @@ def reason_not(fmu, axes: Sequence[str], settings: Mapping[str, Any], lyapunov: 
         return "the energy balance"
     if "record_poincare" in settings and not _truthy(settings["record_poincare"]):
         return "record_poincare is off"
-    if "excitation" in settings and str(settings["excitation"]).strip().lower() not in (
-            "0", "time"):
+    if "excitation" in settings and not _time_excitation(settings["excitation"]):
         return "angle excitation (the mesh period follows each member's state)"
     if lyapunov and not switchable:
         return "lyapunov is not tunable"
