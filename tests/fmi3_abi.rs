@@ -17,34 +17,13 @@ use combining_gear::gear::{GearVar, GEAR_INFO};
 use combining_gear::spur::SPUR_INFO;
 use std::ffi::{c_int, c_void, CStr, CString};
 use std::ptr::{null, null_mut};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
+use abi_support::fmi3::{collect, Log};
 use fmi3Status::{fmi3Error as ERROR, fmi3OK as OK};
 
 /// One mesh period at the defaults `[s]`.
 const PERIOD: f64 = GEAR_INFO.default_experiment.2;
-
-type Log = Mutex<Vec<(c_int, String, String)>>;
-
-unsafe extern "C" fn collect(
-    env: fmi3InstanceEnvironment,
-    status: c_int,
-    category: fmi3String,
-    message: fmi3String,
-) {
-    // SAFETY: `env` is the `Log` of the `Fmu3` that owns the instance, alive while it is;
-    // the strings are valid for the call.
-    let (log, category, message) = unsafe {
-        (
-            &*env.cast::<Log>(),
-            CStr::from_ptr(category).to_string_lossy().into_owned(),
-            CStr::from_ptr(message).to_string_lossy().into_owned(),
-        )
-    };
-    if let Ok(mut l) = log.lock() {
-        l.push((status, category, message));
-    }
-}
 
 /// An FMI 3.0 instance, freed on drop, with its log.
 struct Fmu3 {

@@ -1,7 +1,10 @@
 //! Helpers for the in-process ABI tests (`tests/abi.rs`): a log collector behind the
 //! importer's logger, an owned FMU instance driven only through the `fmi2*` exports, and
-//! snapshots of everything an instance holds, for "the rejected call changed nothing".
+//! snapshots of everything an instance holds, for "the rejected call changed nothing";
+//! [`fmi3`], the log collector of the FMI 3.0 tests.
 #![allow(dead_code)]
+
+pub mod fmi3;
 
 use crate::oracle;
 use combining_gear::fmi2::boundary::Component;

@@ -29,6 +29,7 @@ pub use api::{api3_from_env, Api3};
 use oracle::{after, allowed, of_code, Allowed, State3, F3};
 
 use super::source::{Rng, Source};
+use crate::abi_support::fmi3::{collect, Entry, Log};
 use crate::abi_support::{reseal, STATE_CODE_AT, TIME_AT};
 use combining_gear::fmi3::layout::{Layout, Role};
 use combining_gear::fmi3::types::*;
@@ -36,39 +37,11 @@ use combining_gear::gear::GEAR_INFO;
 use combining_gear::spur::SPUR_INFO;
 use combining_gear::variables::{Causality, ModelInfo, VarType, Variability};
 use std::collections::VecDeque;
-use std::ffi::{c_int, c_void, CStr, CString};
+use std::ffi::{c_void, CStr, CString};
 use std::ptr::{null, null_mut};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use fmi3Status::{fmi3Error as ERROR, fmi3OK as OK, fmi3Warning as WARNING};
-
-/// One logged message: status, category, text.
-type Entry = (c_int, String, String);
-/// What the logger callback collects for one instance.
-type Log = Mutex<Vec<Entry>>;
-
-unsafe extern "C" fn collect(
-    env: fmi3InstanceEnvironment,
-    status: c_int,
-    category: fmi3String,
-    message: fmi3String,
-) {
-    if env.is_null() {
-        return;
-    }
-    // SAFETY: `env` is the `Log` of the instance, alive while the instance is; the strings
-    // are valid for the call.
-    let (log, category, message) = unsafe {
-        (
-            &*env.cast::<Log>(),
-            CStr::from_ptr(category).to_string_lossy().into_owned(),
-            CStr::from_ptr(message).to_string_lossy().into_owned(),
-        )
-    };
-    if let Ok(mut l) = log.lock() {
-        l.push((status, category, message));
-    }
-}
 
 /// What the fuzzer knows of one model.
 struct Model3 {
