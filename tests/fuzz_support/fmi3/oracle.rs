@@ -45,10 +45,27 @@ impl State3 {
     }
 }
 
-/// The functions the fuzzer calls.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[allow(missing_docs)]
-pub enum F3 {
+/// Declares [`F3`] and its list of all variants, [`F3::ALL`], from one list.
+macro_rules! functions {
+    ($($(#[$doc:meta])* $f:ident,)*) => {
+        /// The functions the fuzzer calls.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[allow(missing_docs)]
+        pub enum F3 {
+            $($(#[$doc])* $f,)*
+        }
+
+        impl F3 {
+            /// How many functions the fuzzer calls.
+            pub const COUNT: usize = [$(stringify!($f)),*].len();
+
+            /// Every function, in table order.
+            pub const ALL: [F3; Self::COUNT] = [$(F3::$f),*];
+        }
+    };
+}
+
+functions! {
     Instantiate,
     FreeInstance,
     SetDebugLogging,
@@ -88,48 +105,6 @@ pub enum F3 {
 }
 
 impl F3 {
-    /// Every function, in table order.
-    pub const ALL: [F3; 35] = {
-        use F3::*;
-        [
-            Instantiate,
-            FreeInstance,
-            SetDebugLogging,
-            EnterInitializationMode,
-            ExitInitializationMode,
-            EnterEventMode,
-            Terminate,
-            Reset,
-            GetFloat64,
-            GetInt32,
-            GetBoolean,
-            SetFloat64,
-            SetInt32,
-            SetBoolean,
-            GetFMUState,
-            SetFMUState,
-            FreeFMUState,
-            SerializedFMUStateSize,
-            SerializeFMUState,
-            DeserializeFMUState,
-            DoStep,
-            EnterStepMode,
-            EnterContinuousTimeMode,
-            UpdateDiscreteStates,
-            CompletedIntegratorStep,
-            SetTime,
-            SetContinuousStates,
-            GetContinuousStateDerivatives,
-            GetEventIndicators,
-            GetContinuousStates,
-            GetNominalsOfContinuousStates,
-            GetNumberOfEventIndicators,
-            GetNumberOfContinuousStates,
-            GetDirectionalDerivative,
-            Unprovided,
-        ]
-    };
-
     /// Index into [`F3::ALL`].
     pub fn index(self) -> usize {
         self as usize
