@@ -21,21 +21,31 @@ pub(crate) type StatusFn<T> =
 /// A getter of a Model Exchange vector: `fmi2GetDerivatives` and its kin.
 pub(crate) type VectorFn = unsafe extern "C" fn(fmi2Component, *mut fmi2Real, usize) -> fmi2Status;
 
-macro_rules! api {
-    ($($field:ident: $sym:ident: $ty:ty),* $(,)?) => {
-        /// The 44 exports of one copy of the library.
-        pub struct Api {
+/// Declares `$table`, the exports of one copy of the library as a table of function
+/// pointers, one field `$field` of type `$ty` a function `$sym`: `linked()` takes them from
+/// the rlib linked into the test binary (where the items `$linked`, `use` declarations,
+/// bring the names into scope), `load(path)` looks each up under its C name in a shared
+/// library loaded with `libloading`. The FMI 2.0 [`Api`] and the FMI 3.0 `Api3` are two.
+macro_rules! export_table {
+    (
+        $(#[$doc:meta])*
+        $table:ident, linked from { $($linked:item)* }
+        $($field:ident: $sym:ident: $ty:ty),* $(,)?
+    ) => {
+        $(#[$doc])*
+        pub struct $table {
             $(#[allow(missing_docs)] pub $field: $ty,)*
             /// What the pointers point into (for messages).
             pub label: String,
             _lib: Option<libloading::Library>,
         }
 
-        impl Api {
+        impl $table {
             /// The exports linked into this test binary from the rlib.
             pub fn linked() -> Self {
+                $($linked)*
                 Self {
-                    $($field: combining_gear::fmi2::$sym,)*
+                    $($field: $sym,)*
                     label: "the rlib linked into the test".into(),
                     _lib: None,
                 }
@@ -45,9 +55,10 @@ macro_rules! api {
             pub fn load(path: &std::path::Path) -> Result<Self, libloading::Error> {
                 // SAFETY: loading runs the library's initialisers; ours has none beyond the
                 // Rust runtime's. Each symbol is looked up under its C name and given the
-                // signature of the FMI 2.0 headers, which the library's exports have (the
-                // same declarations as `combining_gear::fmi2`); the Library is kept in the
-                // struct, so the pointers stay valid as long as the Api lives.
+                // signature of the standard's headers (`fmi2FunctionTypes.h`,
+                // `fmi3FunctionTypes.h`), which the library's exports have (the same
+                // declarations as the rlib's, which `linked` takes); the Library is kept in
+                // the struct, so the pointers stay valid as long as the table lives.
                 unsafe {
                     let lib = libloading::Library::new(path)?;
                     Ok(Self {
@@ -60,8 +71,11 @@ macro_rules! api {
         }
     };
 }
+pub(crate) use export_table;
 
-api! {
+export_table! {
+    /// The 44 exports of one copy of the library.
+    Api, linked from { use combining_gear::fmi2::*; }
     get_types_platform: fmi2GetTypesPlatform: unsafe extern "C" fn() -> *const c_char,
     get_version: fmi2GetVersion: unsafe extern "C" fn() -> *const c_char,
     set_debug_logging: fmi2SetDebugLogging:

@@ -2,6 +2,7 @@
 //! binary from the rlib, or looked up in a shared library loaded with `libloading` (the
 //! packaged binary, as an importer loads it).
 
+use crate::fuzz_support::api::export_table;
 use combining_gear::fmi3::types::*;
 
 /// A function of the instance alone: `fmi3ExitInitializationMode` and its kin.
@@ -27,48 +28,9 @@ pub(crate) type VectorFn = unsafe extern "C" fn(fmi3Instance, *mut f64, usize) -
 /// `fmi3GetNumberOfContinuousStates`, `fmi3GetNumberOfEventIndicators`.
 pub(crate) type CountFn = unsafe extern "C" fn(fmi3Instance, *mut usize) -> fmi3Status;
 
-macro_rules! api3 {
-    ($($field:ident: $sym:ident: $ty:ty),* $(,)?) => {
-        /// The FMI 3.0 exports of one copy of the library.
-        pub struct Api3 {
-            $(#[allow(missing_docs)] pub $field: $ty,)*
-            /// What the pointers point into (for messages).
-            pub label: String,
-            _lib: Option<libloading::Library>,
-        }
-
-        impl Api3 {
-            /// The exports linked into this test binary from the rlib.
-            pub fn linked() -> Self {
-                use combining_gear::fmi3::{me::*, refused::*, *};
-                Self {
-                    $($field: $sym,)*
-                    label: "the rlib linked into the test".into(),
-                    _lib: None,
-                }
-            }
-
-            /// The exports of the shared library at `path`.
-            pub fn load(path: &std::path::Path) -> Result<Self, libloading::Error> {
-                // SAFETY: loading runs the library's initialisers; ours has none beyond the
-                // Rust runtime's. Each symbol is looked up under its C name and given the
-                // signature of `fmi3FunctionTypes.h`, which the exports have (the same
-                // declarations as `combining_gear::fmi3`); the Library is kept in the
-                // struct, so the pointers stay valid as long as the table lives.
-                unsafe {
-                    let lib = libloading::Library::new(path)?;
-                    Ok(Self {
-                        $($field: *lib.get::<$ty>(concat!(stringify!($sym), "\0").as_bytes())?,)*
-                        label: path.display().to_string(),
-                        _lib: Some(lib),
-                    })
-                }
-            }
-        }
-    };
-}
-
-api3! {
+export_table! {
+    /// The FMI 3.0 exports of one copy of the library.
+    Api3, linked from { use combining_gear::fmi3::{me::*, refused::*, *}; }
     instantiate_cs: fmi3InstantiateCoSimulation: unsafe extern "C" fn(
         fmi3String, fmi3String, fmi3String, fmi3Boolean, fmi3Boolean, fmi3Boolean, fmi3Boolean,
         *const fmi3ValueReference, usize, fmi3InstanceEnvironment, fmi3LogMessageCallback,
