@@ -152,25 +152,23 @@ fn in_state(name: &str, target: State) -> Fmu {
     f
 }
 
-fn calls() -> Vec<Call> {
+/// The rows of a Model Exchange call table that name no variable of the model: the vector
+/// functions with `NX` continuous states and `NI` event indicators, the life cycle, an
+/// empty `fmi2SetBoolean`, `fmi2GetDirectionalDerivative` with counts of 0 (returning
+/// `directional` where it is legal), `fmi2DoStep` and `fmi2GetRealStatus`; then the
+/// model's own `rows`.
+fn model_exchange_calls<const NX: usize, const NI: usize>(
+    directional: fmi2Status,
+    rows: Vec<Call>,
+) -> Vec<Call> {
     use Function::*;
     let c = Call::new;
-    vec![
+    let mut calls = vec![
         c(EnterEventMode, enter_event_mode, OK),
         c(NewDiscreteStates, |f| new_discrete_states(f).0, OK),
         c(EnterContinuousTimeMode, enter_continuous, OK),
         c(CompletedIntegratorStep, |f| completed(f).0, OK),
         c(SetTime, |f| set_time(f, 2e-5), OK),
-        c(
-            SetContinuousStates,
-            |f| {
-                // The instance's own start state (readable in every state here).
-                let mut x = vec![0.0; NX];
-                x[23] = 1.0 / 67.0;
-                set_states(f, &x)
-            },
-            OK,
-        ),
         c(
             GetEventIndicators,
             |f| vector(f, fmi2GetEventIndicators, NI).err().unwrap_or(OK),
@@ -200,22 +198,6 @@ fn calls() -> Vec<Call> {
         c(ExitInitializationMode, |f| f.exit_init(), OK),
         c(Terminate, |f| f.terminate(), OK),
         c(Reset, |f| f.reset(), OK),
-        c(
-            GetReal,
-            |f| f.get_real(&[V::Delta13 as u32]).err().unwrap_or(OK),
-            OK,
-        ),
-        c(
-            GetInteger,
-            |f| f.get_integer(&[V::Z1 as u32]).err().unwrap_or(OK),
-            OK,
-        ),
-        c(SetReal, |f| f.set_real(&[V::T1 as u32], &[400.0]), OK),
-        c(
-            SetInteger,
-            |f| f.set_integer(&[V::Lyapunov as u32], &[0]),
-            OK,
-        ),
         c(SetBoolean, |f| f.set_boolean(&[], &[]), OK),
         c(
             GetDirectionalDerivative,
@@ -225,7 +207,7 @@ fn calls() -> Vec<Call> {
                     fmi2GetDirectionalDerivative(f.c(), null(), 0, null(), 0, null(), null_mut())
                 }
             },
-            OK,
+            directional,
         ),
         c(DoStep, |f| f.do_step(0.0, 1e-5), OK),
         c(
@@ -237,15 +219,54 @@ fn calls() -> Vec<Call> {
             },
             OK,
         ),
-        c(
-            SetRealInputDerivatives,
-            |f| {
-                // SAFETY: a count of 0.
-                unsafe { fmi2SetRealInputDerivatives(f.c(), null(), 0, null(), null()) }
-            },
-            ERROR,
-        ),
-    ]
+    ];
+    calls.extend(rows);
+    calls
+}
+
+/// The call table of CombiningGear.
+fn calls() -> Vec<Call> {
+    use Function::*;
+    let c = Call::new;
+    model_exchange_calls::<NX, NI>(
+        OK,
+        vec![
+            c(
+                SetContinuousStates,
+                |f| {
+                    // The instance's own start state (readable in every state here).
+                    let mut x = vec![0.0; NX];
+                    x[23] = 1.0 / 67.0;
+                    set_states(f, &x)
+                },
+                OK,
+            ),
+            c(
+                GetReal,
+                |f| f.get_real(&[V::Delta13 as u32]).err().unwrap_or(OK),
+                OK,
+            ),
+            c(
+                GetInteger,
+                |f| f.get_integer(&[V::Z1 as u32]).err().unwrap_or(OK),
+                OK,
+            ),
+            c(SetReal, |f| f.set_real(&[V::T1 as u32], &[400.0]), OK),
+            c(
+                SetInteger,
+                |f| f.set_integer(&[V::Lyapunov as u32], &[0]),
+                OK,
+            ),
+            c(
+                SetRealInputDerivatives,
+                |f| {
+                    // SAFETY: a count of 0.
+                    unsafe { fmi2SetRealInputDerivatives(f.c(), null(), 0, null(), null()) }
+                },
+                ERROR,
+            ),
+        ],
+    )
 }
 
 #[test]
@@ -1321,72 +1342,20 @@ fn load(name: &str) -> Fmu {
 fn load_calls() -> Vec<Call> {
     use Function::*;
     let c = Call::new;
-    vec![
-        c(EnterEventMode, enter_event_mode, OK),
-        c(NewDiscreteStates, |f| new_discrete_states(f).0, OK),
-        c(EnterContinuousTimeMode, enter_continuous, OK),
-        c(CompletedIntegratorStep, |f| completed(f).0, OK),
-        c(SetTime, |f| set_time(f, 2e-5), OK),
-        c(SetContinuousStates, |f| set_states(f, &[]), OK),
-        c(
-            GetEventIndicators,
-            |f| vector(f, fmi2GetEventIndicators, 0).err().unwrap_or(OK),
-            OK,
-        ),
-        c(
-            GetContinuousStates,
-            |f| vector(f, fmi2GetContinuousStates, 0).err().unwrap_or(OK),
-            OK,
-        ),
-        c(
-            GetDerivatives,
-            |f| vector(f, fmi2GetDerivatives, 0).err().unwrap_or(OK),
-            OK,
-        ),
-        c(
-            GetNominalsOfContinuousStates,
-            |f| {
-                vector(f, fmi2GetNominalsOfContinuousStates, 0)
-                    .err()
-                    .unwrap_or(OK)
-            },
-            OK,
-        ),
-        c(SetupExperiment, |f| f.setup(0.0, None), OK),
-        c(EnterInitializationMode, |f| f.enter_init(), OK),
-        c(ExitInitializationMode, |f| f.exit_init(), OK),
-        c(Terminate, |f| f.terminate(), OK),
-        c(Reset, |f| f.reset(), OK),
-        c(
-            GetReal,
-            |f| f.get_real(&[LoadVar::TL as u32]).err().unwrap_or(OK),
-            OK,
-        ),
-        c(GetInteger, |f| f.get_integer(&[]).err().unwrap_or(OK), OK),
-        c(SetReal, |f| f.set_real(&[LoadVar::W as u32], &[50.0]), OK),
-        c(SetInteger, |f| f.set_integer(&[], &[]), OK),
-        c(SetBoolean, |f| f.set_boolean(&[], &[]), OK),
-        c(
-            GetDirectionalDerivative,
-            |f| {
-                // SAFETY: counts of 0.
-                unsafe {
-                    fmi2GetDirectionalDerivative(f.c(), null(), 0, null(), 0, null(), null_mut())
-                }
-            },
-            ERROR,
-        ),
-        c(DoStep, |f| f.do_step(0.0, 1e-5), OK),
-        c(
-            GetRealStatus,
-            |f| {
-                let mut v = 0.0;
-                // SAFETY: a valid out-pointer.
-                unsafe { fmi2GetRealStatus(f.c(), 2, &mut v) }
-            },
-            OK,
-        ),
-    ]
+    model_exchange_calls::<0, 0>(
+        ERROR,
+        vec![
+            c(SetContinuousStates, |f| set_states(f, &[]), OK),
+            c(
+                GetReal,
+                |f| f.get_real(&[LoadVar::TL as u32]).err().unwrap_or(OK),
+                OK,
+            ),
+            c(GetInteger, |f| f.get_integer(&[]).err().unwrap_or(OK), OK),
+            c(SetReal, |f| f.set_real(&[LoadVar::W as u32], &[50.0]), OK),
+            c(SetInteger, |f| f.set_integer(&[], &[]), OK),
+        ],
+    )
 }
 
 #[test]
