@@ -82,6 +82,21 @@ def slave2(fmus, model="CombiningGear", name="gear2"):
     return s
 
 
+def model_exchange(fmus, version, model="CombiningGear", name="me", messages=None):
+    """A Model Exchange instance through fmpy's FMI 3 (or FMI 2) class, instantiated; an FMI
+    3.0 one logs into ``messages`` if given."""
+    from fmpy.fmi2 import FMU2Model
+    path, md, unzipdir = fmus[version, model]
+    cls = FMU3Model if version == "3" else FMU2Model
+    m = cls(guid=md.guid, unzipDirectory=unzipdir,
+            modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
+    if messages is None:
+        m.instantiate()
+    else:
+        m.instantiate(logMessage=messages.callback)
+    return m
+
+
 def vrs(fmus, version, model="CombiningGear"):
     return {v.name: v for v in fmus[version, model][1].modelVariables}
 
@@ -242,11 +257,8 @@ def test_bad_inputs_are_refused_with_the_messages_of_fmi2(fmus, make_gear, log):
 
 
 def test_model_exchange_refusals(fmus):
-    path, md, unzipdir = fmus["3", "CombiningGear"]
     messages = Messages()
-    m = FMU3Model(guid=md.guid, unzipDirectory=unzipdir,
-                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me3")
-    m.instantiate(logMessage=messages.callback)
+    m = model_exchange(fmus, "3", name="me3", messages=messages)
     try:
         v = vrs(fmus, "3")
         with pytest.raises(FMICallException):
@@ -282,12 +294,7 @@ def test_model_exchange_refusals(fmus):
 def model3(fmus, version, model="CombiningGear", name="dd"):
     """A Model Exchange instance through fmpy's FMI 3 (or FMI 2) class, in Continuous-Time
     Mode."""
-    from fmpy.fmi2 import FMU2Model
-    path, md, unzipdir = fmus[version, model]
-    cls = FMU3Model if version == "3" else FMU2Model
-    m = cls(guid=md.guid, unzipDirectory=unzipdir,
-            modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
-    m.instantiate()
+    m = model_exchange(fmus, version, model, name)
     if version == "2":
         m.setupExperiment(startTime=0.0)
         m.enterInitializationMode()
@@ -358,11 +365,8 @@ def test_fmi3_directional_derivatives_are_fmi2s_and_the_jacobian(fmus):
 
 
 def test_fmi3_directional_derivative_refusals(fmus):
-    path, md, unzipdir = fmus["3", "CombiningGear"]
     messages = Messages()
-    m = FMU3Model(guid=md.guid, unzipDirectory=unzipdir,
-                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName="dd-bad")
-    m.instantiate(logMessage=messages.callback)
+    m = model_exchange(fmus, "3", name="dd-bad", messages=messages)
     try:
         v = vrs(fmus, "3")
         der, phi = v["der(delta13_rate)"].valueReference, v["phi"].valueReference
