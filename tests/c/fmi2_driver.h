@@ -1,8 +1,7 @@
 /* What the C drivers of the packaged FMU binaries share (tests/memcheck/driver.c,
  * tests/partners/driver.c, tests/windows/driver.c): the FMI 2.0 types they call with, the
- * library loading (dlopen, or LoadLibrary when built with MinGW-w64 for Windows), one
- * function pointer per fmi2* function, a logger that counts the messages, and the status
- * check of a call.
+ * library loading (library.h), one function pointer per fmi2* function, a logger that
+ * counts the messages, and the status check of a call.
  *
  * One header, included by exactly one source file of each driver: everything is static.
  */
@@ -14,28 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#ifdef _WIN32
-#include <windows.h>
-typedef HMODULE library_t;
-static inline library_t open_library(const char *path) { return LoadLibraryA(path); }
-static inline void *symbol(library_t lib, const char *name) {
-    FARPROC f = GetProcAddress(lib, name);
-    void *p;
-    memcpy(&p, &f, sizeof p); /* a function address as a data pointer, for the cast below */
-    return p;
-}
-static inline void close_library(library_t lib) { FreeLibrary(lib); }
-static inline void print_load_error(const char *path) {
-    fprintf(stderr, "LoadLibrary(%s) failed: error %lu\n", path, (unsigned long)GetLastError());
-}
-#else
-#include <dlfcn.h>
-typedef void *library_t;
-static inline library_t open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static inline void *symbol(library_t lib, const char *name) { return dlsym(lib, name); }
-static inline void close_library(library_t lib) { dlclose(lib); }
-static inline void print_load_error(const char *path) { fprintf(stderr, "dlopen(%s): %s\n", path, dlerror()); }
-#endif
+#include "library.h"
 
 typedef void *fmi2Component;
 typedef void *fmi2FMUstate;
