@@ -30,6 +30,7 @@
 #include <stdint.h>
 
 #include "../c/fmi2_driver.h"
+#include "platform_check.h"
 
 /* The specification read from the SPEC file. */
 typedef struct {
@@ -96,12 +97,6 @@ static int read_spec(const char *path, spec_t *spec) {
     return ok;
 }
 
-static uint64_t bits(double x) {
-    uint64_t u;
-    memcpy(&u, &x, sizeof u);
-    return u;
-}
-
 /* Prints "TAG K HEX... HASH" for the outputs after step K; returns the line's hash of every
  * Real output, the sampled ones into row (n_sample values). */
 static uint64_t sample_line(get_real_t get, fmi2Component c, const spec_t *spec, double *buffer,
@@ -116,8 +111,7 @@ static uint64_t sample_line(get_real_t get, fmi2Component c, const spec_t *spec,
         }
     }
     TALLY(get(c, spec->sample, spec->n_sample, row), FMI_OK);
-    printf("%s %ld", tag, k);
-    for (size_t i = 0; i < spec->n_sample; i++) printf(" %016" PRIx64, bits(row[i]));
+    print_bits(tag, k, row, spec->n_sample);
     printf(" %016" PRIx64 "\n", hash);
     return hash;
 }
@@ -214,12 +208,11 @@ int main(int argc, char **argv) {
     TALLY(fmi2Terminate(b), FMI_OK);
     fmi2FreeInstance(a);
     fmi2FreeInstance(b);
-    close_library(lib);
     free(buffer);
     free(row);
     free(spec.sample);
     free(spec.all);
-    printf("done: %d failure(s), %lu log message(s)\n", failures, messages);
-    fflush(stdout);
-    return failures ? 1 : 0;
+    char more[64];
+    snprintf(more, sizeof more, ", %lu log message(s)", messages);
+    return finish(lib, failures, more);
 }

@@ -27,30 +27,11 @@
  * Log messages are printed as "log STATUS CATEGORY: MESSAGE". Exit status 0 when every call
  * returned what it should, else 1.
  */
-#include <inttypes.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#ifdef _WIN32
-#include <windows.h>
-typedef HMODULE library_t;
-static library_t open_library(const char *path) { return LoadLibraryA(path); }
-static void *symbol(library_t lib, const char *name) {
-    FARPROC f = GetProcAddress(lib, name);
-    void *p;
-    memcpy(&p, &f, sizeof p);
-    return p;
-}
-static void close_library(library_t lib) { FreeLibrary(lib); }
-#else
-#include <dlfcn.h>
-typedef void *library_t;
-static library_t open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static void *symbol(library_t lib, const char *name) { return dlsym(lib, name); }
-static void close_library(library_t lib) { dlclose(lib); }
-#endif
+#include "platform_check.h"
 
 /* The FMI 3.0 types the calls below use (fmi3PlatformTypes.h, fmi3FunctionTypes.h). */
 typedef void *inst_t;
@@ -111,13 +92,9 @@ static void *need(library_t lib, const char *name) {
 }
 #define SYM(type, name) type name = (type)need(lib, #name)
 
+/* Prints the line "TAG K HEX..." of the n values x. */
 static void print_hex(const char *tag, long k, const double *x, size_t n) {
-    printf("%s %ld", tag, k);
-    for (size_t i = 0; i < n; i++) {
-        uint64_t bits;
-        memcpy(&bits, &x[i], sizeof bits);
-        printf(" %016" PRIx64, bits);
-    }
+    print_bits(tag, k, x, n);
     printf("\n");
 }
 
@@ -260,7 +237,5 @@ int main(int argc, char **argv) {
         free(dx);
     }
     free(values);
-    close_library(lib);
-    printf("done: %d failure(s)\n", failures);
-    return failures != 0;
+    return finish(lib, failures, "");
 }
