@@ -69,8 +69,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     prog = f"gear {args.command}"
     checked: dict = {}
+    # What a command starts before its inputs are checked (``gear plane``: the process that
+    # draws its figure imports matplotlib meanwhile); stopped when the command returns.
+    prepare = getattr(args, "prepare", None)
+    args.early = None
     with stop_signals() as stopped:
         try:
+            if prepare is not None:
+                args.early = prepare(args)
             path = None
             if getattr(args, "fmu", None) is not None and hasattr(args, "settings"):
                 try:
@@ -111,6 +117,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except Exception as e:  # noqa: BLE001 - an internal error: summary + log
             print(f"{prog}: {internal_error(e, argv)}", file=sys.stderr)
             return 1
+        finally:
+            if args.early is not None:
+                args.early.close()
 
 
 if __name__ == "__main__":

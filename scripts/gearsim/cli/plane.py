@@ -87,8 +87,16 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--title", default=None, help="figure title")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, prepare=prepare)
     return p
+
+
+def prepare(args: argparse.Namespace):
+    """Started before the inputs are checked: the process that draws ``plane.png``, which
+    imports matplotlib meanwhile (:class:`gearsim.plot.process.FigureProcess`)."""
+    from ..plot.process import FigureProcess
+
+    return FigureProcess()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             xarray=False, ensemble=args.ensemble,
             stability=getattr(args, "stability", False),
             stability_tol=getattr(args, "stability_tol", 1e-3),
-            overlay=getattr(args, "overlay", None))
+            overlay=getattr(args, "overlay", None), figures=getattr(args, "early", None))
     except UsageError:
         raise  # one line, exit status 2 (gearsim.cli.main)
     except (ValueError, FileNotFoundError) as exc:

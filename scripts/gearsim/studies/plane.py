@@ -54,39 +54,6 @@ from ..store.plane_files import write_csv, write_netcdf
 __all__ = ["run_plane", "write_outputs"]
 
 
-class _FigureImport:
-    """matplotlib's figure modules imported in a background thread while the cells run.
-
-    The cells spend their time in the FMU's ``doStep``, which releases the GIL, so with a
-    second core the import (a third of a second of CPU, more than the cells of a small plane)
-    overlaps them instead of following them; on a machine without a free core it costs the same
-    as importing later. It runs only while the cells are computed in this process, and
-    :meth:`wait` is called before anything else is imported (the netCDF file, the figure): the
-    main thread imports nothing then that matplotlib imports (the classifier, at most), so
-    the two never wait for each other's modules."""
-
-    def __init__(self) -> None:
-        import threading
-
-        self.thread = threading.Thread(target=self._run, name="gearsim-figure-import",
-                                       daemon=True)
-        self.thread.start()
-
-    @staticmethod
-    def _run() -> None:
-        try:
-            import matplotlib.backends.backend_agg  # noqa: F401
-            import matplotlib.colors  # noqa: F401
-            import matplotlib.figure  # noqa: F401
-            import matplotlib.lines  # noqa: F401
-            import matplotlib.patches  # noqa: F401
-        except Exception:  # noqa: BLE001 - plot_plane imports them again and says why
-            pass
-
-    def wait(self) -> None:
-        self.thread.join()
-
-
 class _Progress:
     """Cells done, rate and time left on stderr (tqdm)."""
 
@@ -149,7 +116,7 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
               attrs: Mapping[str, Any] | None = None, lyapunov_cells: str = "all",
               allow_large: bool = False, xarray: bool = True, ensemble: int = 0,
               stability: bool = False, stability_tol: float = 1e-3,
-              overlay: str | os.PathLike | None = None):
+              overlay: str | os.PathLike | None = None, figures=None):
     """run_plane(fmu, x, y; transient, record, settings, init, ...) -> xarray.Dataset
 
     Cell map of the parameter plane ``x × y`` (each ``"NAME:START:STOP:N"``, an :class:`Axis`
@@ -191,71 +158,85 @@ def run_plane(fmu: str | os.PathLike, x: Axis | str | Sequence[Any], y: Axis | s
             ``stability_tol`` are ``unstable``, those where Newton fails ``newton_failed``
             (:mod:`gearsim.compute.stability`; variables ``stability``, ``max_multiplier`` …).
         overlay=None: a ``curves.csv`` of ``gear curves`` drawn over ``plane.png``.
+        figures=None: a :class:`gearsim.plot.process.FigureProcess` that draws
+            ``plane.png`` (the command line starts it before it checks its inputs); None: one
+            is started here when ``figure``, and closed on return.
 
     Every input is checked before anything is written (:func:`gearsim.validate.check_plane`;
     a refusal is a :class:`gearsim.settings.UsageError`).
     Returns the assembled Dataset (also written to ``out/plane.nc``), or its PlaneData.
     Raises ``KeyboardInterrupt`` on Ctrl-C after the finished blocks are safely on disk.
     """
-    from .. import validate
+    own = None
+    if figure and figures is None:
+        from ..plot.process import FigureProcess
 
-    path = pathlib.Path(resolve_fmu(fmu)).resolve()
-    if init not in ("fixed", "continuation"):
-        raise ValueError(f"init {init!r}: expected 'fixed' or 'continuation'")
-    checked = validate.check_plane(
-        path, x, y, out=out, transient=transient, record=record, settings=settings, init=init,
-        workers=workers, scheduler=scheduler, lyapunov=lyapunov, observe=observe, block=block,
-        eps1=eps1, eps2=eps2, kmax=kmax, keep_samples=keep_samples, allow_large=allow_large)
-    md = checked["md"]
-    xa, ya = Axis.of(x), Axis.of(y)
-    if not 0 <= int(ensemble) <= 64:
-        raise ValueError(f"ensemble {ensemble!r}: expected 0 (chosen for this CPU) … 64")
-    if lyapunov not in (0, 1, 2):
-        raise ValueError(f"lyapunov {lyapunov!r}: expected 0, 1 or 2")
-    if transient < 0 or record < 2:
-        raise ValueError("transient must be ≥ 0 and record ≥ 2 periods")
-    rows, cols = block if isinstance(block, tuple) else parse_block(block, xa.n)
-    settings = checked["settings"]
-    spec = PlaneSpec(
-        fmu=str(path), fmu_sha256=file_sha256(path), model=md.modelName, x=xa, y=ya,
-        transient=int(transient), record=int(record),
-        settings=tuple(sorted(settings.items())),
-        init=init, block_rows=rows, block_cols=cols, lyapunov=int(lyapunov), observe=observe,
-        eps1=float(eps1), eps2=float(eps2), kmax=int(kmax), keep_samples=int(keep_samples),
-        lyapunov_cells=lyapunov_cells, ensemble=int(ensemble), stability=bool(stability),
-        stability_tol=float(stability_tol))
-    if lyapunov_cells not in ("all", "aperiodic"):
-        raise ValueError(f"lyapunov_cells {lyapunov_cells!r}: expected 'all' or 'aperiodic'")
-    check_names(md, spec)
-    if overlay is not None:
-        from ..plot.curves import check_overlay
-
-        check_overlay(overlay, xa.name, ya.name)
-    if stability:
-        from ..orbits.floquet import check_stability
-
-        check_stability(path, md, settings, spec.cell_values(0, 0), tol=stability_tol)
-
-    # An existing cluster is checked (reachable, workers that import the harness) before
-    # anything is written.
-    session = connect(scheduler, path) if scheduler is not None else None
+        figures = own = FigureProcess()  # it imports matplotlib while the inputs are checked
     try:
-        plane = _run(spec, md, settings, xa, ya, rows, cols, pathlib.Path(out), path, resume,
-                     workers, scheduler, session, progress, figure, title, attrs,
-                     overlay=overlay)
+        from .. import validate
+
+        path = pathlib.Path(resolve_fmu(fmu)).resolve()
+        if init not in ("fixed", "continuation"):
+            raise ValueError(f"init {init!r}: expected 'fixed' or 'continuation'")
+        checked = validate.check_plane(
+            path, x, y, out=out, transient=transient, record=record, settings=settings, init=init,
+            workers=workers, scheduler=scheduler, lyapunov=lyapunov, observe=observe, block=block,
+            eps1=eps1, eps2=eps2, kmax=kmax, keep_samples=keep_samples, allow_large=allow_large)
+        md = checked["md"]
+        xa, ya = Axis.of(x), Axis.of(y)
+        if not 0 <= int(ensemble) <= 64:
+            raise ValueError(f"ensemble {ensemble!r}: expected 0 (chosen for this CPU) … 64")
+        if lyapunov not in (0, 1, 2):
+            raise ValueError(f"lyapunov {lyapunov!r}: expected 0, 1 or 2")
+        if transient < 0 or record < 2:
+            raise ValueError("transient must be ≥ 0 and record ≥ 2 periods")
+        rows, cols = block if isinstance(block, tuple) else parse_block(block, xa.n)
+        settings = checked["settings"]
+        spec = PlaneSpec(
+            fmu=str(path), fmu_sha256=file_sha256(path), model=md.modelName, x=xa, y=ya,
+            transient=int(transient), record=int(record),
+            settings=tuple(sorted(settings.items())),
+            init=init, block_rows=rows, block_cols=cols, lyapunov=int(lyapunov), observe=observe,
+            eps1=float(eps1), eps2=float(eps2), kmax=int(kmax), keep_samples=int(keep_samples),
+            lyapunov_cells=lyapunov_cells, ensemble=int(ensemble), stability=bool(stability),
+            stability_tol=float(stability_tol))
+        if lyapunov_cells not in ("all", "aperiodic"):
+            raise ValueError(f"lyapunov_cells {lyapunov_cells!r}: expected 'all' or 'aperiodic'")
+        check_names(md, spec)
+        if overlay is not None:
+            from ..plot.curves import check_overlay
+
+            check_overlay(overlay, xa.name, ya.name)
+        if stability:
+            from ..orbits.floquet import check_stability
+
+            check_stability(path, md, settings, spec.cell_values(0, 0), tol=stability_tol)
+
+        # An existing cluster is checked (reachable, workers that import the harness) before
+        # anything is written.
+        session = connect(scheduler, path) if scheduler is not None else None
+        try:
+            plane = _run(spec, md, settings, xa, ya, rows, cols, pathlib.Path(out), path, resume,
+                         workers, scheduler, session, progress, figure, title, attrs,
+                         overlay=overlay, figures=figures)
+        finally:
+            if session is not None:
+                with contextlib.suppress(Exception):
+                    session[0].close(timeout=CLOSE_S)
+        return plane.to_xarray() if xarray else plane
     finally:
-        if session is not None:
-            with contextlib.suppress(Exception):
-                session[0].close(timeout=CLOSE_S)
-    return plane.to_xarray() if xarray else plane
+        if own is not None:
+            own.close()
 
 
 def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, scheduler, session,
-         progress, figure, title, attrs, finish=None, label="plane", overlay=None):
+         progress, figure, title, attrs, finish=None, label="plane", overlay=None,
+         figures=None):
     """The plane once its inputs are checked (:func:`run_plane`). ``finish(ds) -> ds``, if
     given, writes the results instead of :func:`write_outputs` (before the block store is
     committed; a basin map's files, :mod:`gearsim.studies.basins`); ``label`` names the run in
-    the progress lines."""
+    the progress lines; ``figures`` (a :class:`gearsim.plot.process.FigureProcess` or None)
+    draws the figure."""
     out.mkdir(parents=True, exist_ok=True)
     store = BlockStore(out)
     store.start(spec, resume)
@@ -295,9 +276,7 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
             print(f"{label}: {ncells} cells, {auto}", file=sys.stderr)
     bar = _Progress(xa.n * ya.n, sum(b.size for b in blocks if b.id in results), progress,
                     desc=label, results=results if spec.stability else None)
-    # In this process only: on a cluster this thread would import dask meanwhile.
     serial_here = workers == 0 and scheduler is None
-    prefetch = _FigureImport() if figure and pending and serial_here else None
     started = time.perf_counter()
     startup = 0.0
     try:
@@ -318,15 +297,11 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
                                      path, session)
     except KeyboardInterrupt:
         bar.close()
-        if prefetch is not None:
-            prefetch.wait()
         print(f"\n{label}: interrupted; {len(results)} of {len(blocks)} blocks are in {store.dir} "
               "(rerun with --resume to finish)", file=sys.stderr)
         raise
     bar.close()
     wall = time.perf_counter() - started
-    if prefetch is not None:
-        prefetch.wait()
 
     cluster = scheduler or auto or ("serial" if workers == 0 else
                                     f"LocalCluster({workers or default_workers()} workers)")
@@ -335,7 +310,8 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
                                  "cells_computed_last_run": sum(b.size for b in pending),
                                  **(attrs or {})})
     if finish is None:
-        write_outputs(plane, out, figure=figure, title=title, overlay=overlay)
+        write_outputs(plane, out, figure=figure, title=title, overlay=overlay,
+                      figures=figures)
     else:
         plane = finish(plane.to_xarray())
     store.commit()
@@ -343,13 +319,24 @@ def _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers, sch
 
 
 def write_outputs(ds, out: str | os.PathLike, *, figure: bool = True,
-                  title: str | None = None, overlay: str | os.PathLike | None = None) -> None:
+                  title: str | None = None, overlay: str | os.PathLike | None = None,
+                  figures=None) -> None:
     """``plane.nc``, ``plane.csv`` and (``figure``) ``plane.png`` in ``out`` (``ds``: an
-    xarray Dataset or a :class:`gearsim.compute.dataset.PlaneData`)."""
+    xarray Dataset or a :class:`gearsim.compute.dataset.PlaneData`). With ``figures`` (a
+    :class:`gearsim.plot.process.FigureProcess`) the figure is drawn there while the two files
+    are written here."""
     out = pathlib.Path(out)
-    write_netcdf(ds, out / "plane.nc")
-    write_csv(ds, out / "plane.csv")
+    job = None
     if figure:
         from ..plot.plane import plot_plane
 
-        plot_plane(ds, out / "plane.png", title=title, overlay=overlay)
+        args = (ds, out / "plane.png")
+        kwargs = dict(title=title, overlay=overlay)
+        if figures is not None:
+            job = figures.submit(plot_plane, *args, **kwargs)
+    write_netcdf(ds, out / "plane.nc")
+    write_csv(ds, out / "plane.csv")
+    if job is not None:
+        job.wait()
+    elif figure:
+        plot_plane(*args, **kwargs)

@@ -1,0 +1,229 @@
+"""A figure drawn in a helper process that imports matplotlib while this one works.
+
+matplotlib's import is about half a second of CPU: more than computing a small plane, and a
+quarter of a 20 × 20 one. Imported in the process that computes, it also holds the GIL the
+computing threads need between their doSteps. :class:`FigureProcess` starts a second
+interpreter at once (``python -m gearsim.plot.process``), which imports matplotlib and the
+plotting module, and draws a small figure to load the fonts, on the core this process leaves
+idle while it starts up, reads the model description and checks its inputs; it then waits. :meth:`FigureProcess.submit` sends it one
+drawing call (a module-level function and its arguments, pickled), which it runs while this
+process writes its other files; :meth:`FigureJob.wait` waits for it.
+
+Nothing is lost when the helper cannot serve: if it cannot be started, dies, does not answer
+within :data:`WAIT_S`, or its call raises, the call is made here instead, so the figure is the
+same (the same function on the same arguments) and an error is this process's own exception.
+The helper runs in its own session, so Ctrl-C in the terminal reaches only this process, which
+stops it (:meth:`FigureProcess.close`); if this process dies, the helper reads the end of its
+input and exits. No helper is started where matplotlib is imported already (nothing to
+gain), nor with ``GEARSIM_FIGURE_PROCESS=0``: the figure is drawn in this process.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import pathlib
+import pickle
+import subprocess
+import sys
+import threading
+from typing import Any, Callable, Sequence
+
+__all__ = ["FigureProcess", "FigureJob", "WAIT_S"]
+
+#: Seconds :meth:`FigureJob.wait` waits for the helper's answer before drawing here instead
+#: (the first matplotlib import on a machine builds its font cache, which takes seconds).
+WAIT_S = 300.0
+#: What the helper imports before it waits (a plane's figure, with its Agg canvas).
+DEFAULT_MODULES = ("matplotlib.backends.backend_agg", "gearsim.plot.plane")
+
+
+class FigureJob:
+    """One drawing call sent to the helper (:meth:`FigureProcess.submit`)."""
+
+    def __init__(self, owner: "FigureProcess", func: Callable[..., Any], args: tuple,
+                 kwargs: dict, talker: threading.Thread | None) -> None:
+        self.owner, self.func, self.args, self.kwargs = owner, func, args, kwargs
+        self.talker = talker
+
+    def wait(self) -> None:
+        """Wait until the figure is drawn; draws it in this process if the helper did not
+        (raising what the drawing raises here)."""
+        if self.owner._answer(self.talker):
+            return
+        self.func(*self.args, **self.kwargs)
+
+
+class FigureProcess:
+    """The helper process; a context manager (:meth:`close` on exit). ``modules`` are
+    imported by the helper before it waits for its call."""
+
+    def __init__(self, modules: Sequence[str] = DEFAULT_MODULES) -> None:
+        self.proc: subprocess.Popen | None = None
+        self.sent = False
+        #: Why the last call was drawn in this process (None: the helper drew it).
+        self.fallback: str | None = None
+        self._box: dict[str, Any] = {}
+        if os.environ.get("GEARSIM_FIGURE_PROCESS", "1").strip() == "0":
+            self.fallback = "GEARSIM_FIGURE_PROCESS=0"
+            return
+        if "matplotlib.figure" in sys.modules:
+            # Nothing left to import: drawing here is what the helper would do.
+            self.fallback = "matplotlib is imported here already"
+            return
+        # What this process can import, the helper can (the harness, a caller's module).
+        package_root = str(pathlib.Path(__file__).resolve().parents[2])
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([package_root] + [p for p in sys.path if p])
+        env.setdefault("MPLBACKEND", "Agg")
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "gearsim.plot.process", *modules],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env,
+                start_new_session=True, close_fds=True)
+        except OSError as exc:
+            self.fallback = f"the helper could not start ({exc})"
+            self.proc = None
+
+    def submit(self, func: Callable[..., Any], *args: Any, **kwargs: Any) -> FigureJob:
+        """Send ``func(*args, **kwargs)`` (a module-level function; picklable arguments) to
+        the helper and return at once (the helper still importing: the call is written by a
+        thread meanwhile). One call per helper; a second one is drawn in this process."""
+        if self.proc is None or self.sent:
+            if self.proc is not None:
+                self.fallback = "one call per helper"
+            return FigureJob(self, func, args, kwargs, None)
+        self.sent = True
+        try:
+            payload = pickle.dumps((func.__module__, func.__qualname__, args, kwargs),
+                                   protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as exc:  # noqa: BLE001 - unpicklable arguments: draw here
+            self.fallback = f"the call does not pickle ({exc})"
+            self._stop()
+            return FigureJob(self, func, args, kwargs, None)
+        proc = self.proc
+        box = self._box
+
+        def talk() -> None:
+            """Write the call, then read the answer to the end (in a thread: the helper may
+            still be importing, and a large plane's pickle fills the pipe)."""
+            try:
+                assert proc.stdin is not None and proc.stdout is not None
+                proc.stdin.write(payload)
+                proc.stdin.close()
+                box["answer"] = proc.stdout.read()
+            except (OSError, ValueError) as exc:
+                box["error"] = exc
+
+        talker = threading.Thread(target=talk, name="gearsim-figure-call", daemon=True)
+        talker.start()
+        return FigureJob(self, func, args, kwargs, talker)
+
+    def _answer(self, talker: threading.Thread | None) -> bool:
+        """True if the helper drew the submitted call; else the reason is in ``fallback``
+        and the helper is stopped."""
+        proc = self.proc
+        if proc is None or talker is None:
+            self._stop()
+            return False
+        talker.join(WAIT_S)
+        if talker.is_alive():
+            self.fallback = f"no answer within {WAIT_S:g} s"
+            self._stop()
+            return False
+        if "error" in self._box:
+            self.fallback = f"the helper failed ({self._box['error']})"
+            self._stop()
+            return False
+        self._stop()
+        try:
+            status, detail = pickle.loads(self._box.get("answer", b""))
+        except Exception:  # noqa: BLE001 - it died before answering
+            self.fallback = f"the helper exited with status {proc.returncode} before answering"
+            return False
+        if status == "ok":
+            self.fallback = None
+            return True
+        self.fallback = f"the helper's call failed: {detail}"
+        return False
+
+    def _stop(self) -> None:
+        proc, self.proc = self.proc, None
+        if proc is None:
+            return
+        if "answer" not in self._box and proc.poll() is None:
+            proc.kill()  # not answered: stopped; answered: it exits by itself
+        for f in (proc.stdin, proc.stdout):
+            if f is not None:
+                try:
+                    f.close()
+                except OSError:
+                    pass
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+    def close(self) -> None:
+        """Stop the helper if it still runs (nothing submitted, or not waited for)."""
+        self._stop()
+
+    def __enter__(self) -> "FigureProcess":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def _serve(modules: Sequence[str]) -> int:
+    """The helper: import ``modules``, read one pickled call from standard input, make it,
+    write ("ok", None) or ("error", text) to standard output."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # its parent decides when it stops
+    try:
+        for name in modules:
+            importlib.import_module(name)
+        _warm_up()
+    except Exception:  # noqa: BLE001 - the call imports what it needs and says why
+        pass
+    try:
+        module, qualname, args, kwargs = pickle.load(sys.stdin.buffer)
+    except EOFError:
+        return 0  # nothing to draw: the parent stopped or died
+    try:
+        func: Any = importlib.import_module(module)
+        for part in qualname.split("."):
+            func = getattr(func, part)
+        func(*args, **kwargs)
+        answer = ("ok", None)
+    except Exception as exc:  # noqa: BLE001 - reported; the parent draws it itself
+        answer = ("error", f"{type(exc).__name__}: {exc}")
+    sys.stdout.buffer.write(pickle.dumps(answer))
+    sys.stdout.buffer.flush()
+    return 0
+
+
+def _warm_up() -> None:
+    """Draw a tiny figure with what a plane's figure has (a mesh, text in the default and the
+    math fonts, a legend, tight layout, PNG output): the first figure of a process loads fonts
+    and caches that take longer than drawing the figure itself."""
+    import io
+
+    import numpy as np
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    fig = Figure(figsize=(2, 2), dpi=30)
+    ax = fig.subplots()
+    ax.pcolormesh(np.arange(3), np.arange(3), np.zeros((2, 2)), shading="flat")
+    ax.set_title("t")
+    ax.set_xlabel(r"$\omega$ [-]")
+    ax.legend(handles=[Patch(label="P1 1")], title="cells")
+    fig.tight_layout()
+    fig.savefig(io.BytesIO(), format="png")  # atomic: into memory, no file
+
+
+if __name__ == "__main__":
+    sys.exit(_serve(sys.argv[1:]))

@@ -1,0 +1,161 @@
+"""The helper process that draws a plane's figure (gearsim.plot.process): it draws what this
+process would draw, and when it cannot (dead, a failing call, unpicklable arguments) the figure
+is drawn here, so nothing is lost; it never outlives its parent's interest in it."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from gearfmu import fmu_path
+
+from gearsim.plot.process import FigureProcess
+from gearsim.studies.plane import run_plane
+
+SCRIPTS = pathlib.Path(__file__).resolve().parents[2] / "scripts"
+PLANE = ["--x", "En:0.1:0.6:3", "--y", "omega:0.7:0.9:2", "--transient", "20", "--record",
+         "40", "--set", "steps_per_period=32"]
+
+
+def _pixels(path: pathlib.Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGBA"))
+
+
+@pytest.fixture
+def no_matplotlib_here(monkeypatch):
+    """The helper is started only where matplotlib is not imported yet: hide it for the
+    test (the modules stay loaded, only the check sees them missing)."""
+    for name in [n for n in sys.modules if n == "matplotlib.figure"]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setenv("GEARSIM_FIGURE_PROCESS", "1")
+
+
+def _helper_alive(fp: FigureProcess) -> bool:
+    return fp.proc is not None and fp.proc.poll() is None
+
+
+def test_gear_plane_draws_in_the_helper_what_it_draws_in_process(tmp_path):
+    fmu = str(fmu_path())
+    runs = {}
+    for name, flag in (("helper", "1"), ("here", "0")):
+        env = {**os.environ, "GEARSIM_FIGURE_PROCESS": flag}
+        r = subprocess.run([str(SCRIPTS / "gear"), "plane", fmu, *PLANE, "--no-progress",
+                            "--out", str(tmp_path / name)], capture_output=True, text=True,
+                           timeout=300, env=env)
+        assert r.returncode == 0, r.stderr
+        runs[name] = _pixels(tmp_path / name / "plane.png")
+    assert runs["helper"].shape == runs["here"].shape
+    assert np.array_equal(runs["helper"], runs["here"])
+    assert (tmp_path / "helper" / "plane.csv").read_text() == \
+        (tmp_path / "here" / "plane.csv").read_text()
+
+
+def test_run_plane_draws_in_the_helper(tmp_path, no_matplotlib_here):
+    fp = FigureProcess()
+    assert _helper_alive(fp), fp.fallback
+    with fp:
+        run_plane(str(fmu_path()), "En:0.1:0.6:3", "omega:0.7:0.9:2", transient=20, record=40,
+                  settings={"steps_per_period": 32}, workers=0, progress=False,
+                  out=tmp_path / "p", figures=fp)
+    assert fp.fallback is None  # the helper drew it
+    assert fp.proc is None      # and is gone
+    run_plane(str(fmu_path()), "En:0.1:0.6:3", "omega:0.7:0.9:2", transient=20, record=40,
+              settings={"steps_per_period": 32}, workers=0, progress=False,
+              out=tmp_path / "q", figures=None)
+    assert np.array_equal(_pixels(tmp_path / "p" / "plane.png"),
+                          _pixels(tmp_path / "q" / "plane.png"))
+
+
+def _draw_square(path, size):
+    """A module-level drawing call for the tests (the helper imports it by name)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(size, size), dpi=20)
+    fig.subplots().plot([0, 1], [0, 1])
+    fig.savefig(path)
+
+
+def _raise_value_error(path):
+    raise ValueError(f"no figure for {path}")
+
+
+def test_a_dead_helper_loses_nothing(tmp_path, no_matplotlib_here):
+    fp = FigureProcess(modules=())
+    assert _helper_alive(fp), fp.fallback
+    fp.proc.kill()
+    fp.proc.wait()
+    fp.submit(_draw_square, tmp_path / "a.png", 1).wait()
+    assert (tmp_path / "a.png").stat().st_size > 0  # drawn here instead
+    assert fp.fallback is not None and ("exited" in fp.fallback or "failed" in fp.fallback)
+    assert fp.proc is None
+
+
+def test_a_call_that_fails_in_the_helper_raises_here(tmp_path, no_matplotlib_here):
+    fp = FigureProcess(modules=())
+    with pytest.raises(ValueError, match="no figure for"):
+        fp.submit(_raise_value_error, tmp_path / "b.png").wait()
+    assert "ValueError: no figure for" in fp.fallback
+    assert fp.proc is None
+
+
+def test_a_call_that_does_not_pickle_is_drawn_here(tmp_path, no_matplotlib_here):
+    fp = FigureProcess(modules=())
+    proc = fp.proc
+    job = fp.submit(_draw_square, tmp_path / "c.png", 1, unused=lambda: None)
+    assert "does not pickle" in fp.fallback
+    assert proc.poll() is not None  # stopped at once
+    with pytest.raises(TypeError):  # the call itself, made here: its own error
+        job.wait()
+
+
+def test_a_second_call_is_drawn_here(tmp_path, no_matplotlib_here):
+    fp = FigureProcess(modules=())
+    first = fp.submit(_draw_square, tmp_path / "d.png", 1)
+    second = fp.submit(_draw_square, tmp_path / "e.png", 1)
+    assert fp.fallback == "one call per helper"
+    first.wait()
+    assert fp.fallback is None
+    second.wait()
+    assert (tmp_path / "d.png").is_file() and (tmp_path / "e.png").is_file()
+
+
+def test_the_helper_stops_with_its_parent(tmp_path, no_matplotlib_here):
+    # Closed without a call (Ctrl-C, a refused input): stopped at once.
+    fp = FigureProcess(modules=())
+    proc = fp.proc
+    fp.close()
+    assert proc.poll() is not None and fp.proc is None
+    # Its parent gone (the end of its input): it exits by itself, drawing nothing.
+    fp = FigureProcess(modules=())
+    proc = fp.proc
+    proc.stdin.close()
+    assert proc.wait(timeout=60) == 0
+    fp.close()
+    # It ignores Ctrl-C (its own session; SIGINT sent to it directly changes nothing).
+    fp = FigureProcess(modules=())
+    time.sleep(0.5)
+    fp.proc.send_signal(2)
+    time.sleep(0.2)
+    assert fp.proc.poll() is None
+    fp.submit(_draw_square, tmp_path / "f.png", 1).wait()
+    assert fp.fallback is None and (tmp_path / "f.png").is_file()
+
+
+def test_no_helper_where_it_cannot_gain(monkeypatch):
+    monkeypatch.setenv("GEARSIM_FIGURE_PROCESS", "0")
+    fp = FigureProcess()
+    assert fp.proc is None and fp.fallback == "GEARSIM_FIGURE_PROCESS=0"
+    monkeypatch.setenv("GEARSIM_FIGURE_PROCESS", "1")
+    import matplotlib.figure  # noqa: F401 - imported here: nothing left to gain
+
+    fp = FigureProcess()
+    assert fp.proc is None and "imported here already" in fp.fallback
