@@ -129,6 +129,69 @@ def paper_strip(fmu: str, workers: int | None, rows: int,
     return 0
 
 
+def paper_full(fmu: str, workers: int | None, rows: int, every: int) -> int:
+    """The estimate of ``gear paper --full`` (every figure preset at the paper's resolution),
+    from a sample of each of its runs, each scaled to the whole run:
+
+    - each plane panel at its full settings (150 cells along x, its transient and recorded
+      periods, its λ₁ and initial state, the derived row settings of Fig. 7) on ``rows`` rows
+      over its y range, scaled by n_full/rows;
+    - each sweep panel at its full transient and recorded periods on every ``every``-th value
+      (num_full/every values, both directions as the preset), scaled by ``every``; sweeps
+      run one after another on one instance, as ``gear paper`` runs them.
+
+    The sum is what the full run would take at the measured rates (wall seconds; the planes
+    on this process's threads, or a LocalCluster for the derived rows, as ``gear paper``)."""
+    import math
+
+    from gearsim.fmu import GearFMU
+    from gearsim.presets import PRESETS, run_derived_rows
+    from gearsim.studies.plane import run_plane
+    from gearsim.studies.sweep import sweep_to_dir
+
+    print(f"gear paper --full estimate: each plane panel on {rows} rows of its 150 x 150 "
+          f"cells, each sweep panel on every {every}th value; each scaled to the whole run")
+    total = 0.0
+    for fig, preset in PRESETS.items():
+        for panel in preset.panels:
+            with tempfile.TemporaryDirectory(prefix="bench_full_") as out:
+                t0 = time.perf_counter()
+                if preset.kind == "plane":
+                    n = panel.n_full
+                    x = (panel.x[0], panel.x[1], panel.x[2], n)
+                    y = (panel.y[0], panel.y[1], panel.y[2], rows)
+                    kw = dict(transient=panel.transient_full, record=panel.record_full,
+                              init=panel.init, lyapunov=panel.lyapunov)
+                    if panel.derived:
+                        run_derived_rows(fmu, x, y, settings=panel.settings,
+                                         derived=panel.derived, out=pathlib.Path(out),
+                                         progress=False, **kw)
+                        # run_derived_rows writes its figure; the full run writes it once.
+                    else:
+                        run_plane(fmu, x, y, settings=panel.settings, out=out, progress=False,
+                                  figure=False, workers=workers, **kw)
+                    scale, what = n / rows, f"{n} x {rows} cells"
+                else:
+                    num = max(2, math.ceil(panel.num_full / every))
+                    g = GearFMU(fmu, instance_name="bench", lyapunov=panel.lyapunov)
+                    try:
+                        sweep_to_dir(None, pathlib.Path(out), param=panel.param,
+                                     start=panel.start, stop=panel.stop, num=num,
+                                     direction=panel.direction,
+                                     transient=panel.transient_full,
+                                     record=panel.record_full, settings=panel.settings,
+                                     lyapunov_method=panel.lyapunov, quiet=True, fmu=g)
+                    finally:
+                        g.close()
+                    scale, what = panel.num_full / num, f"{num} of {panel.num_full} values"
+                wall = time.perf_counter() - t0
+            total += wall * scale
+            print(f"  Fig. {fig} {panel.name:<16} {what:<22} {wall:6.1f} s -> "
+                  f"{wall * scale / 60:5.1f} min")
+    print(f"  gear paper --full: about {total / 60:.0f} min in all (target: under 60)")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu", default="CombiningGear", help="FMU name or path (default %(default)s)")
@@ -149,7 +212,12 @@ def main(argv=None) -> int:
     ap.add_argument("--paper-strip", type=int, default=None, metavar="ROWS",
                     help="instead: the paper-resolution estimate on ROWS rows of Fig. 5's plane "
                          "(e.g. 10; see paper_strip)")
+    ap.add_argument("--paper-full", type=int, nargs=2, default=None, metavar=("ROWS", "EVERY"),
+                    help="instead: the estimate of gear paper --full from ROWS rows of each "
+                         "plane panel and every EVERY-th value of each sweep (see paper_full)")
     args = ap.parse_args(argv)
+    if args.paper_full:
+        return paper_full(args.fmu, args.workers, *args.paper_full)
     if args.paper_strip:
         return paper_strip(args.fmu, args.workers, args.paper_strip, tuple(args.ensemble))
 
