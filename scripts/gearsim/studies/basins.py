@@ -76,6 +76,32 @@ def run_basins(fmu: str | os.PathLike, x: Axis | str | Sequence[Any],
     Every input is checked first (:func:`gearsim.validate.check_basins`; a refusal is a
     :class:`gearsim.settings.UsageError`, nothing written). Returns the Dataset of
     ``out/basins.nc``."""
+    figures = None
+    if figure:
+        from ..plot.process import FigureProcess
+
+        # It imports matplotlib while the inputs are checked and the cells computed.
+        figures = FigureProcess(modules=("matplotlib.backends.backend_agg",
+                                         "gearsim.plot.basins"))
+    try:
+        return _run_basins(fmu, x, y, out=out, transient=transient, record=record,
+                           settings=settings, ties=ties, workers=workers, scheduler=scheduler,
+                           resume=resume, lyapunov=lyapunov, lyapunov_cells=lyapunov_cells,
+                           observe=observe, block=block, eps1=eps1, eps2=eps2, kmax=kmax,
+                           keep_samples=keep_samples, match_tol=match_tol,
+                           cloud_tol=cloud_tol, progress=progress, figure=figure, title=title,
+                           allow_large=allow_large, figures=figures)
+    finally:
+        if figures is not None:
+            figures.close()
+
+
+def _run_basins(fmu, x, y, *, out, transient, record, settings, ties, workers, scheduler,
+                resume, lyapunov, lyapunov_cells, observe, block, eps1, eps2, kmax,
+                keep_samples, match_tol, cloud_tol, progress, figure, title, allow_large,
+                figures):
+    """:func:`run_basins`, its figure drawn by ``figures`` (a
+    :class:`gearsim.plot.process.FigureProcess`, or None: here)."""
     from .. import validate
 
     path = pathlib.Path(resolve_fmu(fmu)).resolve()
@@ -117,10 +143,16 @@ def run_basins(fmu: str | os.PathLike, x: Axis | str | Sequence[Any],
                                   "window; aperiodic: the median of its cells'",
             "attractor_lle_measured": measured,
             "software": "gearsim.studies.basins (CombiningGear harness)"})
-        write_basins(result, out)
+        job = None
         if figure:
             from ..plot.basins import plot_basins
 
+            if figures is not None:
+                job = figures.submit(plot_basins, result, out / "basins.png", title=title)
+        write_basins(result, out)
+        if job is not None:
+            job.wait()
+        elif figure:
             plot_basins(result, out / "basins.png", title=title)
         return result
 
