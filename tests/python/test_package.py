@@ -239,8 +239,8 @@ def test_gear_columns_are_outputs_and_the_ssd_takes_their_units():
 def test_a_serial_plane_from_the_command_line_loads_no_xarray_dask_or_pyplot(tmp_path):
     """``gear plane`` on a 2 × 1 plane (serial by itself) writes plane.nc, plane.csv and
     plane.png without xarray (nor pandas and the parts of dask xarray loads), without dask's
-    cluster and without pyplot: the start-up those took (about 0.9 s of CPU) cannot come back
-    unnoticed."""
+    cluster and without matplotlib in its own process: the start-up those took (about 0.9 s
+    of CPU, and matplotlib's half second) cannot come back unnoticed."""
     out = tmp_path / "p"
     code = f"""
 import json, sys
@@ -261,7 +261,9 @@ print(json.dumps(sorted(sys.modules)))
     heavy = {"xarray", "pandas", "dask", "distributed", "scipy"}
     assert not tops & heavy, tops & heavy
     assert "matplotlib.pyplot" not in modules
-    assert {"matplotlib", "netCDF4"} <= tops  # the figure and the file, nothing more
+    # The file, nothing more: the figure is drawn by the helper process
+    # (gearsim.plot.process), so matplotlib is not even imported here.
+    assert "netCDF4" in tops and "matplotlib" not in tops, sorted(tops)
 
 
 def test_a_plane_on_threads_from_the_command_line_loads_no_cluster(tmp_path):
