@@ -5,9 +5,10 @@ quarter of a 20 × 20 one. Imported in the process that computes, it also holds 
 computing threads need between their doSteps. :class:`FigureProcess` starts a second
 interpreter at once (``python -m gearsim.plot.process``), which imports matplotlib and the
 plotting module, and draws a small figure to load the fonts, on the core this process leaves
-idle while it starts up, reads the model description and checks its inputs; it then waits. :meth:`FigureProcess.submit` sends it one
-drawing call (a module-level function and its arguments, pickled), which it runs while this
-process writes its other files; :meth:`FigureJob.wait` waits for it.
+idle while it starts up, reads the model description and checks its inputs; it then waits.
+:meth:`FigureProcess.submit` sends it one drawing call (a module-level function and its
+arguments, pickled), which it runs while this process writes its other files;
+:meth:`FigureJob.wait` waits for it.
 
 Nothing is lost when the helper cannot serve: if it cannot be started, dies, does not answer
 within :data:`WAIT_S`, or its call raises, the call is made here instead, so the figure is the
@@ -108,10 +109,9 @@ class FigureProcess:
             """Write the call, then read the answer to the end (in a thread: the helper may
             still be importing, and a large plane's pickle fills the pipe)."""
             try:
-                assert proc.stdin is not None and proc.stdout is not None
-                proc.stdin.write(payload)
+                proc.stdin.write(payload)  # type: ignore[union-attr] - both are pipes
                 proc.stdin.close()
-                box["answer"] = proc.stdout.read()
+                box["answer"] = proc.stdout.read()  # type: ignore[union-attr]
             except (OSError, ValueError) as exc:
                 box["error"] = exc
 
@@ -182,27 +182,38 @@ def _serve(modules: Sequence[str]) -> int:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # its parent decides when it stops
+    answers = sys.stdout.buffer
+    sys.stdout = sys.stderr  # whatever the call prints does not mix with the answer
     try:
         for name in modules:
             importlib.import_module(name)
         _warm_up()
     except Exception:  # noqa: BLE001 - the call imports what it needs and says why
         pass
+    answer = _make_call(sys.stdin.buffer)
+    if answer is not None:
+        answers.write(pickle.dumps(answer))
+        answers.flush()
+    return 0
+
+
+def _make_call(stream) -> tuple[str, str | None] | None:
+    """Read one pickled call from ``stream`` and make it: ("ok", None), ("error", text), or
+    None at the end of the input (nothing to draw: the parent stopped or died)."""
     try:
-        module, qualname, args, kwargs = pickle.load(sys.stdin.buffer)
+        module, qualname, args, kwargs = pickle.load(stream)
     except EOFError:
-        return 0  # nothing to draw: the parent stopped or died
+        return None
+    except Exception as exc:  # noqa: BLE001 - e.g. an argument whose class it cannot import
+        return ("error", f"the call did not unpickle: {type(exc).__name__}: {exc}")
     try:
         func: Any = importlib.import_module(module)
         for part in qualname.split("."):
             func = getattr(func, part)
         func(*args, **kwargs)
-        answer = ("ok", None)
-    except Exception as exc:  # noqa: BLE001 - reported; the parent draws it itself
-        answer = ("error", f"{type(exc).__name__}: {exc}")
-    sys.stdout.buffer.write(pickle.dumps(answer))
-    sys.stdout.buffer.flush()
-    return 0
+    except Exception as exc:  # noqa: BLE001 - reported; the parent makes the call itself
+        return ("error", f"{type(exc).__name__}: {exc}")
+    return ("ok", None)
 
 
 def _warm_up() -> None:
