@@ -159,3 +159,25 @@ def test_no_helper_where_it_cannot_gain(monkeypatch):
 
     fp = FigureProcess()
     assert fp.proc is None and "imported here already" in fp.fallback
+
+
+def _slow_in_the_helper(path, parent):
+    """Sleeps in the helper (not in the test's process), then draws."""
+    if os.getpid() != parent:
+        time.sleep(30)
+    _draw_square(path, 1)
+
+
+def test_a_helper_that_does_not_answer_in_time_is_stopped(tmp_path, no_matplotlib_here,
+                                                          monkeypatch):
+    import gearsim.plot.process as process
+
+    monkeypatch.setattr(process, "WAIT_S", 1.0)
+    fp = FigureProcess(modules=())
+    proc = fp.proc
+    t0 = time.monotonic()
+    fp.submit(_slow_in_the_helper, tmp_path / "g.png", os.getpid()).wait()
+    assert time.monotonic() - t0 < 20  # it did not wait for the helper's 30 s
+    assert fp.fallback == "no answer within 1 s"
+    assert proc.poll() is not None  # stopped
+    assert (tmp_path / "g.png").is_file()  # drawn here
