@@ -84,87 +84,72 @@ def run_basins(fmu: str | os.PathLike, x: Axis | str | Sequence[Any],
         figures = FigureProcess(modules=("matplotlib.backends.backend_agg",
                                          "gearsim.plot.basins"))
     try:
-        return _run_basins(fmu, x, y, out=out, transient=transient, record=record,
-                           settings=settings, ties=ties, workers=workers, scheduler=scheduler,
-                           resume=resume, lyapunov=lyapunov, lyapunov_cells=lyapunov_cells,
-                           observe=observe, block=block, eps1=eps1, eps2=eps2, kmax=kmax,
-                           keep_samples=keep_samples, match_tol=match_tol,
-                           cloud_tol=cloud_tol, progress=progress, figure=figure, title=title,
-                           allow_large=allow_large, figures=figures)
+        from .. import validate
+
+        path = pathlib.Path(resolve_fmu(fmu)).resolve()
+        keep = keep_samples if keep_samples is not None else (
+            min(int(record), DEFAULT_KEEP) if isinstance(record, int) and record > 0 else record)
+        checked = validate.check_basins(
+            path, x, y, out=out, transient=transient, record=record, settings=settings, ties=ties,
+            workers=workers, scheduler=scheduler, lyapunov=lyapunov, observe=observe, block=block,
+            eps1=eps1, eps2=eps2, kmax=kmax, keep_samples=keep, match_tol=match_tol,
+            cloud_tol=cloud_tol, allow_large=allow_large)
+        if lyapunov not in (0, 1, 2):
+            raise validate.UsageError("--lyapunov", lyapunov, "0, 1 or 2")
+        if lyapunov_cells not in ("all", "aperiodic"):
+            raise validate.UsageError("--lyapunov-cells", lyapunov_cells, "all or aperiodic")
+        md = checked["md"]
+        if observe not in {v.name for v in md.modelVariables}:
+            observe = validate.default_basin_axes(md, observe)[0]  # e.g. x for SpurGearPair
+        xa, ya = Axis.of(tuple(checked["x"])), Axis.of(tuple(checked["y"]))
+        rows, cols = checked["block"] or parse_block(None, xa.n)
+        settings = checked["settings"]
+        spec = PlaneSpec(
+            fmu=str(path), fmu_sha256=file_sha256(path), model=md.modelName, x=xa, y=ya,
+            transient=checked["transient"], record=checked["record"],
+            settings=tuple(sorted(settings.items())), init="fixed", block_rows=rows,
+            block_cols=cols, lyapunov=int(lyapunov), observe=observe, eps1=checked["eps1"],
+            eps2=checked["eps2"], kmax=checked["kmax"], keep_samples=checked["keep_samples"],
+            lyapunov_cells=lyapunov_cells, ties=checked["ties"], kind="basins")
+        check_names(md, spec)
+        out = pathlib.Path(out)
+        tol, ctol = checked["match_tol"], checked["cloud_tol"]
+
+        def finish(ds):
+            basins = identify(ds["class"].values, ds["period"].values, ds["lle"].values,
+                              ds["samples"].values, tol=tol, cloud_tol=ctol)
+            measured = _periodic_exponents(spec, basins)
+            result = basins_dataset(ds, basins, attrs={
+                "match_tol": tol, "cloud_tol": ctol, "ties": [list(t) for t in spec.ties],
+                "attractor_lle_from": "periodic: its first cell rerun with λ₁ over the recorded "
+                                      "window; aperiodic: the median of its cells'",
+                "attractor_lle_measured": measured,
+                "software": "gearsim.studies.basins (CombiningGear harness)"})
+            job = None
+            if figure:
+                from ..plot.basins import plot_basins
+
+                if figures is not None:
+                    job = figures.submit(plot_basins, result, out / "basins.png", title=title)
+            write_basins(result, out)
+            if job is not None:
+                job.wait()
+            elif figure:
+                plot_basins(result, out / "basins.png", title=title)
+            return result
+
+        session = connect(scheduler, path) if scheduler is not None else None
+        try:
+            return _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers,
+                        scheduler, session, progress, figure, title, None, finish=finish,
+                        label="basins")
+        finally:
+            if session is not None:
+                with contextlib.suppress(Exception):
+                    session[0].close(timeout=CLOSE_S)
     finally:
         if figures is not None:
             figures.close()
-
-
-def _run_basins(fmu, x, y, *, out, transient, record, settings, ties, workers, scheduler,
-                resume, lyapunov, lyapunov_cells, observe, block, eps1, eps2, kmax,
-                keep_samples, match_tol, cloud_tol, progress, figure, title, allow_large,
-                figures):
-    """:func:`run_basins`, its figure drawn by ``figures`` (a
-    :class:`gearsim.plot.process.FigureProcess`, or None: here)."""
-    from .. import validate
-
-    path = pathlib.Path(resolve_fmu(fmu)).resolve()
-    keep = keep_samples if keep_samples is not None else (
-        min(int(record), DEFAULT_KEEP) if isinstance(record, int) and record > 0 else record)
-    checked = validate.check_basins(
-        path, x, y, out=out, transient=transient, record=record, settings=settings, ties=ties,
-        workers=workers, scheduler=scheduler, lyapunov=lyapunov, observe=observe, block=block,
-        eps1=eps1, eps2=eps2, kmax=kmax, keep_samples=keep, match_tol=match_tol,
-        cloud_tol=cloud_tol, allow_large=allow_large)
-    if lyapunov not in (0, 1, 2):
-        raise validate.UsageError("--lyapunov", lyapunov, "0, 1 or 2")
-    if lyapunov_cells not in ("all", "aperiodic"):
-        raise validate.UsageError("--lyapunov-cells", lyapunov_cells, "all or aperiodic")
-    md = checked["md"]
-    if observe not in {v.name for v in md.modelVariables}:
-        observe = validate.default_basin_axes(md, observe)[0]  # e.g. x for SpurGearPair
-    xa, ya = Axis.of(tuple(checked["x"])), Axis.of(tuple(checked["y"]))
-    rows, cols = checked["block"] or parse_block(None, xa.n)
-    settings = checked["settings"]
-    spec = PlaneSpec(
-        fmu=str(path), fmu_sha256=file_sha256(path), model=md.modelName, x=xa, y=ya,
-        transient=checked["transient"], record=checked["record"],
-        settings=tuple(sorted(settings.items())), init="fixed", block_rows=rows,
-        block_cols=cols, lyapunov=int(lyapunov), observe=observe, eps1=checked["eps1"],
-        eps2=checked["eps2"], kmax=checked["kmax"], keep_samples=checked["keep_samples"],
-        lyapunov_cells=lyapunov_cells, ties=checked["ties"], kind="basins")
-    check_names(md, spec)
-    out = pathlib.Path(out)
-    tol, ctol = checked["match_tol"], checked["cloud_tol"]
-
-    def finish(ds):
-        basins = identify(ds["class"].values, ds["period"].values, ds["lle"].values,
-                          ds["samples"].values, tol=tol, cloud_tol=ctol)
-        measured = _periodic_exponents(spec, basins)
-        result = basins_dataset(ds, basins, attrs={
-            "match_tol": tol, "cloud_tol": ctol, "ties": [list(t) for t in spec.ties],
-            "attractor_lle_from": "periodic: its first cell rerun with λ₁ over the recorded "
-                                  "window; aperiodic: the median of its cells'",
-            "attractor_lle_measured": measured,
-            "software": "gearsim.studies.basins (CombiningGear harness)"})
-        job = None
-        if figure:
-            from ..plot.basins import plot_basins
-
-            if figures is not None:
-                job = figures.submit(plot_basins, result, out / "basins.png", title=title)
-        write_basins(result, out)
-        if job is not None:
-            job.wait()
-        elif figure:
-            plot_basins(result, out / "basins.png", title=title)
-        return result
-
-    session = connect(scheduler, path) if scheduler is not None else None
-    try:
-        return _run(spec, md, settings, xa, ya, rows, cols, out, path, resume, workers,
-                    scheduler, session, progress, figure, title, None, finish=finish,
-                    label="basins")
-    finally:
-        if session is not None:
-            with contextlib.suppress(Exception):
-                session[0].close(timeout=CLOSE_S)
 
 
 def _periodic_exponents(spec: PlaneSpec, basins) -> int:
