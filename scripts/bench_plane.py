@@ -141,7 +141,10 @@ def paper_full(fmu: str, workers: int | None, rows: int, every: int) -> int:
       run one after another on one instance, as ``gear paper`` runs them.
 
     The sum is what the full run would take at the measured rates (wall seconds; the planes
-    on this process's threads, or a LocalCluster for the derived rows, as ``gear paper``)."""
+    on this process's threads, or a LocalCluster for the derived rows, as ``gear paper``).
+    Each sweep's sample includes its figure, which the full run draws once: a few seconds
+    too many per sweep. The derived-rows panel is also run on one row, to take out what does
+    not grow with its rows."""
     import math
 
     from gearsim.fmu import GearFMU
@@ -163,13 +166,28 @@ def paper_full(fmu: str, workers: int | None, rows: int, every: int) -> int:
                     kw = dict(transient=panel.transient_full, record=panel.record_full,
                               init=panel.init, lyapunov=panel.lyapunov)
                     if panel.derived:
+                        # A plane of rows, each its own run on one LocalCluster, and the
+                        # figure: what does not grow with the rows (the cluster's start, the
+                        # figure) is the time of one row less the time per row.
                         run_derived_rows(fmu, x, y, settings=panel.settings,
-                                         derived=panel.derived, out=pathlib.Path(out),
+                                         derived=panel.derived, out=pathlib.Path(out) / "a",
                                          progress=False, **kw)
-                        # run_derived_rows writes its figure; the full run writes it once.
-                    else:
-                        run_plane(fmu, x, y, settings=panel.settings, out=out, progress=False,
-                                  figure=False, workers=workers, **kw)
+                        t_rows = time.perf_counter() - t0
+                        t1 = time.perf_counter()
+                        run_derived_rows(fmu, x, (panel.y[0], panel.y[1], panel.y[2], 1),
+                                         settings=panel.settings, derived=panel.derived,
+                                         out=pathlib.Path(out) / "b", progress=False, **kw)
+                        t_one = time.perf_counter() - t1
+                        per_row = max(t_rows - t_one, 0.0) / max(rows - 1, 1)
+                        fixed = max(t_one - per_row, 0.0)
+                        total += fixed + per_row * n
+                        print(f"  Fig. {fig} {panel.name:<16} {n} x {rows} cells, then {n} x 1 "
+                              f"{t_rows:6.1f} s, {t_one:.1f} s -> "
+                              f"{(fixed + per_row * n) / 60:5.1f} min ({fixed:.1f} s of it "
+                              "not per row)")
+                        continue
+                    run_plane(fmu, x, y, settings=panel.settings, out=out, progress=False,
+                              figure=False, workers=workers, **kw)
                     scale, what = n / rows, f"{n} x {rows} cells"
                 else:
                     num = max(2, math.ceil(panel.num_full / every))
