@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 import time
@@ -75,17 +76,12 @@ def test_run_plane_draws_in_the_helper(tmp_path, no_matplotlib_here):
                           _pixels(tmp_path / "q" / "plane.png"))
 
 
-def _draw_square(path, size):
-    """A module-level drawing call for the tests (the helper imports it by name)."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(size, size), dpi=20)
-    fig.subplots().plot([0, 1], [0, 1])
-    fig.savefig(path)
-
-
-def _raise_value_error(path):
-    raise ValueError(f"no figure for {path}")
+def _source(tmp_path) -> pathlib.Path:
+    """A file to copy: the calls below are ``shutil.copyfile``, which the helper imports as
+    any other module-level function, and whose effect shows."""
+    src = tmp_path / "source.txt"
+    src.write_text("drawn")
+    return src
 
 
 def test_a_dead_helper_loses_nothing(tmp_path, no_matplotlib_here):
@@ -93,39 +89,61 @@ def test_a_dead_helper_loses_nothing(tmp_path, no_matplotlib_here):
     assert _helper_alive(fp), fp.fallback
     fp.proc.kill()
     fp.proc.wait()
-    fp.submit(_draw_square, tmp_path / "a.png", 1).wait()
-    assert (tmp_path / "a.png").stat().st_size > 0  # drawn here instead
+    fp.submit(shutil.copyfile, _source(tmp_path), tmp_path / "a.txt").wait()
+    assert (tmp_path / "a.txt").read_text() == "drawn"  # made here instead
     assert fp.fallback is not None and ("exited" in fp.fallback or "failed" in fp.fallback)
     assert fp.proc is None
 
 
+def test_a_helper_that_cannot_import_the_harness_exits_quietly(tmp_path, no_matplotlib_here,
+                                                               monkeypatch):
+    import gearsim.plot.process as process
+
+    monkeypatch.setattr(process, "_BOOT", _NO_HARNESS)
+    fp = FigureProcess(modules=())
+    fp.submit(shutil.copyfile, _source(tmp_path), tmp_path / "a.txt").wait()
+    assert (tmp_path / "a.txt").read_text() == "drawn"
+    assert fp.fallback == "the helper exited with status 3 before answering"
+
+
+#: The helper's program where the harness is not importable (as process._BOOT then does).
+_NO_HARNESS = """import sys
+try:
+    import gearsim_not_installed_here
+except ImportError:
+    sys.exit(3)
+"""
+
+
 def test_a_call_that_fails_in_the_helper_raises_here(tmp_path, no_matplotlib_here):
     fp = FigureProcess(modules=())
-    with pytest.raises(ValueError, match="no figure for"):
-        fp.submit(_raise_value_error, tmp_path / "b.png").wait()
-    assert "ValueError: no figure for" in fp.fallback
+    assert _helper_alive(fp), fp.fallback
+    with pytest.raises(FileNotFoundError):
+        fp.submit(shutil.copyfile, tmp_path / "missing.txt", tmp_path / "b.txt").wait()
+    assert fp.fallback.startswith("the helper's call failed: FileNotFoundError")
     assert fp.proc is None
 
 
-def test_a_call_that_does_not_pickle_is_drawn_here(tmp_path, no_matplotlib_here):
+def test_a_call_that_does_not_pickle_is_made_here(tmp_path, no_matplotlib_here):
     fp = FigureProcess(modules=())
     proc = fp.proc
-    job = fp.submit(_draw_square, tmp_path / "c.png", 1, unused=lambda: None)
+    job = fp.submit(shutil.copyfile, _source(tmp_path), tmp_path / "c.txt", unused=lambda: 0)
     assert "does not pickle" in fp.fallback
     assert proc.poll() is not None  # stopped at once
     with pytest.raises(TypeError):  # the call itself, made here: its own error
         job.wait()
 
 
-def test_a_second_call_is_drawn_here(tmp_path, no_matplotlib_here):
+def test_a_second_call_is_made_here(tmp_path, no_matplotlib_here):
     fp = FigureProcess(modules=())
-    first = fp.submit(_draw_square, tmp_path / "d.png", 1)
-    second = fp.submit(_draw_square, tmp_path / "e.png", 1)
+    src = _source(tmp_path)
+    first = fp.submit(shutil.copyfile, src, tmp_path / "d.txt")
+    second = fp.submit(shutil.copyfile, src, tmp_path / "e.txt")
     assert fp.fallback == "one call per helper"
     first.wait()
-    assert fp.fallback is None
+    assert fp.fallback is None  # the helper made the first
     second.wait()
-    assert (tmp_path / "d.png").is_file() and (tmp_path / "e.png").is_file()
+    assert (tmp_path / "d.txt").read_text() == (tmp_path / "e.txt").read_text() == "drawn"
 
 
 def test_the_helper_stops_with_its_parent(tmp_path, no_matplotlib_here):
@@ -134,7 +152,7 @@ def test_the_helper_stops_with_its_parent(tmp_path, no_matplotlib_here):
     proc = fp.proc
     fp.close()
     assert proc.poll() is not None and fp.proc is None
-    # Its parent gone (the end of its input): it exits by itself, drawing nothing.
+    # Its parent gone (the end of its input): it exits by itself, making no call.
     fp = FigureProcess(modules=())
     proc = fp.proc
     proc.stdin.close()
@@ -146,8 +164,8 @@ def test_the_helper_stops_with_its_parent(tmp_path, no_matplotlib_here):
     fp.proc.send_signal(2)
     time.sleep(0.2)
     assert fp.proc.poll() is None
-    fp.submit(_draw_square, tmp_path / "f.png", 1).wait()
-    assert fp.fallback is None and (tmp_path / "f.png").is_file()
+    fp.submit(shutil.copyfile, _source(tmp_path), tmp_path / "f.txt").wait()
+    assert fp.fallback is None and (tmp_path / "f.txt").read_text() == "drawn"
 
 
 def test_no_helper_where_it_cannot_gain(monkeypatch):
@@ -161,23 +179,15 @@ def test_no_helper_where_it_cannot_gain(monkeypatch):
     assert fp.proc is None and "imported here already" in fp.fallback
 
 
-def _slow_in_the_helper(path, parent):
-    """Sleeps in the helper (not in the test's process), then draws."""
-    if os.getpid() != parent:
-        time.sleep(30)
-    _draw_square(path, 1)
-
-
-def test_a_helper_that_does_not_answer_in_time_is_stopped(tmp_path, no_matplotlib_here,
-                                                          monkeypatch):
+def test_a_helper_that_does_not_answer_in_time_is_stopped(no_matplotlib_here, monkeypatch):
     import gearsim.plot.process as process
 
     monkeypatch.setattr(process, "WAIT_S", 1.0)
     fp = FigureProcess(modules=())
     proc = fp.proc
     t0 = time.monotonic()
-    fp.submit(_slow_in_the_helper, tmp_path / "g.png", os.getpid()).wait()
-    assert time.monotonic() - t0 < 20  # it did not wait for the helper's 30 s
+    fp.submit(time.sleep, 3).wait()  # 3 s in the helper; 1 s allowed; then 3 s here
+    elapsed = time.monotonic() - t0
     assert fp.fallback == "no answer within 1 s"
     assert proc.poll() is not None  # stopped
-    assert (tmp_path / "g.png").is_file()  # drawn here
+    assert 3.5 < elapsed < 20, elapsed  # waited 1 s, then made the call here

@@ -3,7 +3,7 @@
 matplotlib's import is about half a second of CPU: more than computing a small plane, and a
 quarter of a 20 × 20 one. Imported in the process that computes, it also holds the GIL the
 computing threads need between their doSteps. :class:`FigureProcess` starts a second
-interpreter at once (``python -m gearsim.plot.process``), which imports matplotlib and the
+interpreter at once (``sys.executable`` running :func:`_serve`), which imports matplotlib and the
 plotting module, and draws a small figure to load the fonts, on the core this process leaves
 idle while it starts up, reads the model description and checks its inputs; it then waits.
 :meth:`FigureProcess.submit` sends it one drawing call (a module-level function and its
@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import importlib
 import os
-import pathlib
 import pickle
 import subprocess
 import sys
@@ -37,6 +36,16 @@ __all__ = ["FigureProcess", "FigureJob", "WAIT_S"]
 WAIT_S = 300.0
 #: What the helper imports before it waits (a plane's figure, with its Agg canvas).
 DEFAULT_MODULES = ("matplotlib.backends.backend_agg", "gearsim.plot.plane")
+#: The helper's program: the harness as this interpreter installs it; where it cannot import
+#: it (the harness put on the path by other means) it exits at once, quietly, and the figure
+#: is drawn in the calling process.
+_BOOT = """import sys
+try:
+    from gearsim.plot.process import _serve
+except ImportError:
+    sys.exit(3)
+sys.exit(_serve(sys.argv[1:]))
+"""
 
 
 class FigureJob:
@@ -72,14 +81,11 @@ class FigureProcess:
             # Nothing left to import: drawing here is what the helper would do.
             self.fallback = "matplotlib is imported here already"
             return
-        # What this process can import, the helper can (the harness, a caller's module).
-        package_root = str(pathlib.Path(__file__).resolve().parents[2])
         env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([package_root] + [p for p in sys.path if p])
         env.setdefault("MPLBACKEND", "Agg")
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "gearsim.plot.process", *modules],
+                [sys.executable, "-c", _BOOT, *modules],
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env,
                 start_new_session=True, close_fds=True)
         except OSError as exc:
@@ -87,9 +93,10 @@ class FigureProcess:
             self.proc = None
 
     def submit(self, func: Callable[..., Any], *args: Any, **kwargs: Any) -> FigureJob:
-        """Send ``func(*args, **kwargs)`` (a module-level function; picklable arguments) to
-        the helper and return at once (the helper still importing: the call is written by a
-        thread meanwhile). One call per helper; a second one is drawn in this process."""
+        """Send ``func(*args, **kwargs)`` to the helper and return at once (the helper still
+        importing: the call is written by a thread meanwhile). ``func`` is a module-level
+        function the helper can import (the harness's, the standard library's); the arguments
+        must pickle. One call per helper; a second one is made in this process."""
         if self.proc is None or self.sent:
             if self.proc is not None:
                 self.fallback = "one call per helper"
@@ -235,6 +242,3 @@ def _warm_up() -> None:
     fig.tight_layout()
     fig.savefig(io.BytesIO(), format="png")  # atomic: into memory, no file
 
-
-if __name__ == "__main__":
-    sys.exit(_serve(sys.argv[1:]))
