@@ -6,8 +6,10 @@
  * known answer -> refused calls (a fixed parameter after initialization, a step from the
  * wrong time) -> getFMUstate -> serialize -> deserialize -> step -> setFMUstate -> the same
  * step again, bit-identical -> corrupted state refused -> reset -> re-initialize -> step ->
- * terminate -> freeInstance; for Load then a Model Exchange life cycle (no continuous states;
- * see run_load_model_exchange). The known answers:
+ * terminate -> freeInstance; then a Model Exchange life cycle: Load's (no continuous states;
+ * run_load_model_exchange), and, given their number of continuous states STATES, Motor's and
+ * Shaft's (the same known answers integrated by Runge-Kutta; run_model_exchange). The known
+ * answers:
  *
  *   Load:  TL = T0 + c1 w + c2 w|w| at T0 = 100, c1 = 0.5, c2 = 0.01 for w = 20, -30;
  *   Motor: at the set-point the torque holds; with the shaft 10 rad/s below it the torque
@@ -16,7 +18,7 @@
  *   Shaft: clamped (w_b = 0, T_a = 0) and released from the twist phi0, after half a damped
  *          period pi/wd the twist is -phi0 exp(-zeta wn pi/wd); W_a - W_b = dE + E_d.
  *
- * usage: driver LIBRARY GUID Motor|Load|Shaft CYCLES
+ * usage: driver LIBRARY GUID Motor|Load|Shaft CYCLES [STATES]
  * Prints the measured figures of the last cycle; exit status 0 when every call returned what
  * it should and every answer is within its tolerance, 1 otherwise.
  */
@@ -176,8 +178,117 @@ static int run_load_model_exchange(const char *guid, int report) {
     return 0;
 }
 
+/* The classic Runge-Kutta method through the Model Exchange calls: `steps` steps of `h` from
+ * time t of the instance's nx continuous states (fmi2SetTime, fmi2SetContinuousStates,
+ * fmi2GetDerivatives at each stage; fmi2CompletedIntegratorStep after each step). */
+enum { NX_MAX = 8 };
+static int runge_kutta(fmi2Component c, size_t nx, double t, double h, int steps) {
+    static const double node[4] = {0.0, 0.5, 0.5, 1.0};
+    double x[NX_MAX], y[NX_MAX], k[4][NX_MAX];
+    int enter = 7, terminate = 7;
+    CHECK(nx <= NX_MAX, "%zu states: more than the driver holds", nx);
+    EXPECT(fmi2GetContinuousStates(c, x, nx), 0);
+    for (int s = 0; s < steps; s++) {
+        for (int j = 0; j < 4; j++) {
+            for (size_t i = 0; i < nx; i++) y[i] = j ? x[i] + node[j] * h * k[j - 1][i] : x[i];
+            EXPECT(fmi2SetTime(c, t + node[j] * h), 0);
+            EXPECT(fmi2SetContinuousStates(c, y, nx), 0);
+            EXPECT(fmi2GetDerivatives(c, k[j], nx), 0);
+        }
+        for (size_t i = 0; i < nx; i++)
+            x[i] += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+        t += h;
+        EXPECT(fmi2SetTime(c, t), 0);
+        EXPECT(fmi2SetContinuousStates(c, x, nx), 0);
+        EXPECT(fmi2CompletedIntegratorStep(c, 1, &enter, &terminate), 0);
+        CHECK(!enter && !terminate, "completedIntegratorStep asked for an event or the end");
+    }
+    return 0;
+}
+
+/* Motor or Shaft in Model Exchange (nx continuous states): instantiate -> the parameters ->
+ * initialize -> continuous-time mode -> the known answer of run_model, integrated here by
+ * Runge-Kutta -> refusals (state vectors of the wrong length) -> the state round trip ->
+ * terminate -> freeInstance. */
+static int run_model_exchange(const char *guid, const char *model, size_t nx, int report) {
+    fmi2Component c = fmi2Instantiate("partner-me", 0, guid, NULL, &fmi2_callbacks, 0, 0);
+    CHECK(c != NULL, "%s: fmi2Instantiate(fmi2ModelExchange) returned NULL", model);
+    EXPECT(fmi2_setup_and_enter(c), 0);
+    int motor = strcmp(model, "Motor") == 0;
+    const double kp = 2.0, ki = 40.0, lag = 2e-3, t0 = 400.0, e = 10.0, phi0 = 0.01;
+    if (motor) {
+        EXPECT(set1(c, M_WSTART, 100.0), 0);
+        EXPECT(set1(c, M_WEND, 100.0), 0);
+        EXPECT(set1(c, M_W, 100.0), 0);
+        EXPECT(set1(c, M_T, t0), 0);
+    } else {
+        EXPECT(set1(c, S_TA, 0.0), 0);
+        EXPECT(set1(c, S_WB, 0.0), 0);
+        EXPECT(set1(c, S_WA, 0.0), 0);
+        EXPECT(set1(c, S_PHI, phi0), 0);
+    }
+    EXPECT(fmi2ExitInitializationMode(c), 0);
+    fmi2EventInfo info;
+    EXPECT(fmi2NewDiscreteStates(c, &info), 0);
+    CHECK(!info.newDiscreteStatesNeeded && !info.nextEventTimeDefined, "%s: an event asked for", model);
+    EXPECT(fmi2EnterContinuousTimeMode(c), 0);
+    double nominal[NX_MAX];
+    CHECK(nx <= NX_MAX, "%zu states: more than the driver holds", nx);
+    EXPECT(fmi2GetNominalsOfContinuousStates(c, nominal, nx), 0);
+    double t = 0.0, worst;
+    if (motor) {
+        /* At the set-point the torque holds; then 10 rad/s below it, the lagged PI answer. */
+        if (runge_kutta(c, nx, t, 1e-4, 50)) return 1;
+        t += 50 * 1e-4;
+        CHECK(fabs(get1(c, M_T) - t0) < 1e-9, "Motor (Model Exchange): at the set-point T = %.17g", get1(c, M_T));
+        EXPECT(set1(c, M_W, 100.0 - e), 0);
+        double a = kp * e + t0, b = ki * e, h = 1e-5;
+        worst = 0.0;
+        for (int k = 1; k <= 20; k++) {
+            if (runge_kutta(c, nx, t, h, 100)) return 1;
+            t += 100 * h;
+            double s = k * 100 * h;
+            double want = a + b * s - b * lag + (t0 - a + b * lag) * exp(-s / lag);
+            worst = fmax(worst, fabs(get1(c, M_T) - want));
+        }
+        if (report) printf("Motor (Model Exchange, Runge-Kutta h = 10 us): largest |T - lagged PI answer| = %.3g N.m over 20 ms\n", worst);
+        CHECK(worst < 5e-5, "Motor (Model Exchange): T off the analytic answer by %g N.m", worst);
+    } else {
+        double wn = get1(c, S_WN), zeta = get1(c, S_ZETA);
+        double half = M_PI / (wn * sqrt(1.0 - zeta * zeta));
+        if (runge_kutta(c, nx, t, half / 2000.0, 2000)) return 1;
+        t += half;
+        double want = -phi0 * exp(-zeta * wn * half), phi = get1(c, S_PHI);
+        worst = fabs(phi - want);
+        if (report) printf("Shaft (Model Exchange, Runge-Kutta 2000 steps): phi(pi/wd) = %.9g rad (analytic %.9g)\n", phi, want);
+        CHECK(worst < 1e-7 * phi0, "Shaft (Model Exchange): phi(pi/wd) = %.12g, analytic %.12g", phi, want);
+    }
+    double x[NX_MAX + 1] = {0.0};
+    EXPECT(fmi2GetContinuousStates(c, x, nx + 1), 3);  /* the wrong length */
+    EXPECT(fmi2SetContinuousStates(c, x, nx - 1), 3);
+    EXPECT(fmi2GetDerivatives(c, x, nx + 1), 3);
+    EXPECT(fmi2DoStep(c, t, 1e-3, 1), 3);              /* a Co-Simulation call */
+    fmi2FMUstate saved = NULL;
+    fmi2ValueReference probe = motor ? M_T : S_PHI;
+    double before = get1(c, probe);
+    EXPECT(fmi2GetFMUstate(c, &saved), 0);
+    if (runge_kutta(c, nx, t, 1e-5, 3)) return 1;
+    EXPECT(fmi2SetFMUstate(c, saved), 0);
+    double after = get1(c, probe);
+    CHECK(memcmp(&before, &after, sizeof before) == 0, "%s (Model Exchange): the restored state gave %.17g, not %.17g", model, after, before);
+    EXPECT(fmi2FreeFMUstate(c, &saved), 0);
+    EXPECT(fmi2EnterEventMode(c), 0);
+    EXPECT(fmi2Terminate(c), 0);
+    fmi2FreeInstance(c);
+    return 0;
+}
+
 int main(int argc, char **argv) {
-    if (argc != 5) { fprintf(stderr, "usage: %s LIBRARY GUID Motor|Load|Shaft CYCLES\n", argv[0]); return 2; }
+    if (argc != 5 && argc != 6) {
+        fprintf(stderr, "usage: %s LIBRARY GUID Motor|Load|Shaft CYCLES [STATES]\n", argv[0]);
+        return 2;
+    }
+    size_t nx = argc == 6 ? (size_t)atoi(argv[5]) : 0;
     library_t lib = fmi2_load(argv[1]);
     if (!lib) return 1;
     const char *model = argv[3];
@@ -220,6 +331,9 @@ int main(int argc, char **argv) {
         fmi2FreeInstance(c);
         if (strcmp(model, "Load") == 0) {
             rc = run_load_model_exchange(argv[2], cycle == cycles - 1);
+            if (rc) return rc;
+        } else if (nx > 0) {
+            rc = run_model_exchange(argv[2], model, nx, cycle == cycles - 1);
             if (rc) return rc;
         }
     }

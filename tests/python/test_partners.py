@@ -163,11 +163,14 @@ def test_c_driver_runs_the_packaged_binary_outside_python(fmus, driver, model, t
     with zipfile.ZipFile(fmus[model]) as z:
         z.extractall(tmp_path)
     lib = tmp_path / "binaries" / "linux64" / f"{model}.so"
-    r = subprocess.run([str(driver), str(lib), md.guid, model, "3"], capture_output=True,
-                       text=True, timeout=120, env={"PATH": "/usr/bin:/bin"})
+    # The number of continuous states: Motor's and Shaft's Model Exchange cycles run too.
+    nx = len(md.derivatives)
+    r = subprocess.run([str(driver), str(lib), md.guid, model, "3", str(nx)],
+                       capture_output=True, text=True, timeout=120, env={"PATH": "/usr/bin:/bin"})
     print(r.stdout)
     assert r.returncode == 0, r.stderr
     assert f"partner driver: {model}, 3 cycles" in r.stdout
+    assert f"{model} (Model Exchange" in r.stdout  # its known answer, in the last cycle
 
 
 # Model Exchange: fmpy's CVode (rtol 1e-10) against the FMU's own RK4 of Co-Simulation, with
