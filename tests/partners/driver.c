@@ -37,6 +37,43 @@ enum { M_WSTART = 1, M_WEND, M_TRS, M_TRE, M_KP, M_KI, M_TLAG, M_TMAX, M_W = 20,
 enum { L_T0 = 1, L_C1, L_C2, L_W = 10, L_TL = 20 };
 enum { S_JA = 1, S_K, S_D, S_TA = 10, S_WB, S_WA = 20, S_PHI, S_THETA, S_TB, S_E, S_ES, S_ED, S_WKA, S_WKB, S_WN = 40, S_ZETA };
 
+/* The known answers, shared by the Co-Simulation and the Model Exchange cycles. Motor: the
+ * default PI gains and lag; at the set-point (100 rad/s) with torque T0, then the shaft E
+ * rad/s below it. Shaft: released from the twist PHI0 with both ends at rest. */
+enum { MOTOR_SET_POINT = 100 };
+static const double MOTOR_KP = 2.0, MOTOR_KI = 40.0, MOTOR_LAG = 2e-3, MOTOR_T0 = 400.0,
+                    MOTOR_E = 10.0, SHAFT_PHI0 = 0.01;
+
+static int motor_at_set_point(fmi2Component c) {
+    EXPECT(set1(c, M_WSTART, MOTOR_SET_POINT), 0);
+    EXPECT(set1(c, M_WEND, MOTOR_SET_POINT), 0);
+    EXPECT(set1(c, M_W, MOTOR_SET_POINT), 0);
+    EXPECT(set1(c, M_T, MOTOR_T0), 0);
+    return 0;
+}
+
+/* The lagged PI torque s seconds after the speed fell by MOTOR_E [N.m]. */
+static double motor_torque(double s) {
+    double a = MOTOR_KP * MOTOR_E + MOTOR_T0, b = MOTOR_KI * MOTOR_E;
+    return a + b * s - b * MOTOR_LAG + (MOTOR_T0 - a + b * MOTOR_LAG) * exp(-s / MOTOR_LAG);
+}
+
+static int shaft_released(fmi2Component c) {
+    EXPECT(set1(c, S_TA, 0.0), 0);
+    EXPECT(set1(c, S_WB, 0.0), 0);
+    EXPECT(set1(c, S_WA, 0.0), 0);
+    EXPECT(set1(c, S_PHI, SHAFT_PHI0), 0);
+    return 0;
+}
+
+/* The shaft's half damped period pi/wd [s] and its twist then [rad]. */
+static double shaft_half_period(fmi2Component c, double *twist) {
+    double wn = get1(c, S_WN), zeta = get1(c, S_ZETA);
+    double half = M_PI / (wn * sqrt(1.0 - zeta * zeta));
+    *twist = -SHAFT_PHI0 * exp(-zeta * wn * half);
+    return half;
+}
+
 /* The model's part of a cycle after fmi2EnterInitializationMode: refusals, parameters,
  * initialization and the known answer. *t is the time reached, *h a step for what follows,
  * *probe the output compared after the state round trip, *fixed a fixed parameter. */
@@ -67,27 +104,21 @@ static int run_model(fmi2Component c, const char *model, double *t, double *h,
         return 0;
     }
     if (strcmp(model, "Motor") == 0) {
-        const double kp = 2.0, ki = 40.0, lag = 2e-3, t0 = 400.0, e = 10.0;
         EXPECT(set1(c, M_TLAG, 0.0), 3);               /* (0, inf) */
         EXPECT(set1(c, M_TMAX, -1.0), 3);
-        EXPECT(set1(c, M_WSTART, 100.0), 0);
-        EXPECT(set1(c, M_WEND, 100.0), 0);
-        EXPECT(set1(c, M_W, 100.0), 0);
-        EXPECT(set1(c, M_T, t0), 0);
+        if (motor_at_set_point(c)) return 1;
         EXPECT(fmi2ExitInitializationMode(c), 0);
         *h = 1e-3;
         for (int k = 0; k < 5; k++, *t += *h) EXPECT(fmi2DoStep(c, *t, *h, 1), 0);
-        CHECK(get1(c, M_T) == t0, "Motor: at the set-point T = %.17g, not %g", get1(c, M_T), t0);
-        EXPECT(set1(c, M_W, 100.0 - e), 0);
-        double a = kp * e + t0, b = ki * e, worst = 0.0, t_start = *t;
+        CHECK(get1(c, M_T) == MOTOR_T0, "Motor: at the set-point T = %.17g, not %g", get1(c, M_T),
+              MOTOR_T0);
+        EXPECT(set1(c, M_W, MOTOR_SET_POINT - MOTOR_E), 0);
+        double worst = 0.0;
         for (int k = 1; k <= 20; k++) {
             EXPECT(fmi2DoStep(c, *t, *h, 1), 0);
             *t += *h;
-            double s = k * *h;
-            double want = a + b * s - b * lag + (t0 - a + b * lag) * exp(-s / lag);
-            worst = fmax(worst, fabs(get1(c, M_T) - want));
+            worst = fmax(worst, fabs(get1(c, M_T) - motor_torque(k * *h)));
         }
-        (void)t_start;
         if (report) printf("Motor: largest |T - lagged PI answer| = %.3g N.m over 20 ms\n", worst);
         CHECK(worst < 5e-5, "Motor: T off the analytic answer by %g N.m", worst);
         *probe = M_T;
@@ -95,25 +126,21 @@ static int run_model(fmi2Component c, const char *model, double *t, double *h,
         return 0;
     }
     if (strcmp(model, "Shaft") == 0) {
-        const double phi0 = 0.01;
         EXPECT(set1(c, S_K, -1.0), 3);                 /* (0, 1e9] */
         EXPECT(set1(c, S_WA, 1e200), 3);               /* the energy would be +inf */
-        EXPECT(set1(c, S_TA, 0.0), 0);
-        EXPECT(set1(c, S_WB, 0.0), 0);
-        EXPECT(set1(c, S_WA, 0.0), 0);
-        EXPECT(set1(c, S_PHI, phi0), 0);
+        if (shaft_released(c)) return 1;
         EXPECT(fmi2ExitInitializationMode(c), 0);
-        double wn = get1(c, S_WN), zeta = get1(c, S_ZETA);
-        double wd = wn * sqrt(1.0 - zeta * zeta), half = M_PI / wd;
+        double wn = get1(c, S_WN), zeta = get1(c, S_ZETA), want;
+        double half = shaft_half_period(c, &want);
         double e0 = get1(c, S_E);
         *h = half / 50.0;
         for (int k = 0; k < 50; k++, *t += *h) EXPECT(fmi2DoStep(c, *t, *h, 1), 0);
-        double want = -phi0 * exp(-zeta * wn * half), phi = get1(c, S_PHI);
+        double phi = get1(c, S_PHI);
         double balance = get1(c, S_WKA) - get1(c, S_WKB) - (get1(c, S_E) - e0) - get1(c, S_ED);
         if (report)
             printf("Shaft: wn = %.9g rad/s, zeta = %.6g; phi(pi/wd) = %.9g rad (analytic %.9g), "
                    "energy balance %.3g J of E0 = %.6g J\n", wn, zeta, phi, want, balance, e0);
-        CHECK(fabs(phi - want) < 1e-7 * phi0, "Shaft: phi(pi/wd) = %.12g, analytic %.12g", phi, want);
+        CHECK(fabs(phi - want) < 1e-7 * SHAFT_PHI0, "Shaft: phi(pi/wd) = %.12g, analytic %.12g", phi, want);
         CHECK(fabs(balance) < 1e-6 * e0, "Shaft: energy balance off by %g J", balance);
         *probe = S_PHI;
         *fixed = S_K;
@@ -215,18 +242,7 @@ static int run_model_exchange(const char *guid, const char *model, size_t nx, in
     CHECK(c != NULL, "%s: fmi2Instantiate(fmi2ModelExchange) returned NULL", model);
     EXPECT(fmi2_setup_and_enter(c), 0);
     int motor = strcmp(model, "Motor") == 0;
-    const double kp = 2.0, ki = 40.0, lag = 2e-3, t0 = 400.0, e = 10.0, phi0 = 0.01;
-    if (motor) {
-        EXPECT(set1(c, M_WSTART, 100.0), 0);
-        EXPECT(set1(c, M_WEND, 100.0), 0);
-        EXPECT(set1(c, M_W, 100.0), 0);
-        EXPECT(set1(c, M_T, t0), 0);
-    } else {
-        EXPECT(set1(c, S_TA, 0.0), 0);
-        EXPECT(set1(c, S_WB, 0.0), 0);
-        EXPECT(set1(c, S_WA, 0.0), 0);
-        EXPECT(set1(c, S_PHI, phi0), 0);
-    }
+    if (motor ? motor_at_set_point(c) : shaft_released(c)) return 1;
     EXPECT(fmi2ExitInitializationMode(c), 0);
     fmi2EventInfo info;
     EXPECT(fmi2NewDiscreteStates(c, &info), 0);
@@ -240,28 +256,25 @@ static int run_model_exchange(const char *guid, const char *model, size_t nx, in
         /* At the set-point the torque holds; then 10 rad/s below it, the lagged PI answer. */
         if (runge_kutta(c, nx, t, 1e-4, 50)) return 1;
         t += 50 * 1e-4;
-        CHECK(fabs(get1(c, M_T) - t0) < 1e-9, "Motor (Model Exchange): at the set-point T = %.17g", get1(c, M_T));
-        EXPECT(set1(c, M_W, 100.0 - e), 0);
-        double a = kp * e + t0, b = ki * e, h = 1e-5;
+        CHECK(fabs(get1(c, M_T) - MOTOR_T0) < 1e-9, "Motor (Model Exchange): at the set-point T = %.17g", get1(c, M_T));
+        EXPECT(set1(c, M_W, MOTOR_SET_POINT - MOTOR_E), 0);
+        double h = 1e-5;
         worst = 0.0;
         for (int k = 1; k <= 20; k++) {
             if (runge_kutta(c, nx, t, h, 100)) return 1;
             t += 100 * h;
-            double s = k * 100 * h;
-            double want = a + b * s - b * lag + (t0 - a + b * lag) * exp(-s / lag);
-            worst = fmax(worst, fabs(get1(c, M_T) - want));
+            worst = fmax(worst, fabs(get1(c, M_T) - motor_torque(k * 100 * h)));
         }
         if (report) printf("Motor (Model Exchange, Runge-Kutta h = 10 us): largest |T - lagged PI answer| = %.3g N.m over 20 ms\n", worst);
         CHECK(worst < 5e-5, "Motor (Model Exchange): T off the analytic answer by %g N.m", worst);
     } else {
-        double wn = get1(c, S_WN), zeta = get1(c, S_ZETA);
-        double half = M_PI / (wn * sqrt(1.0 - zeta * zeta));
+        double want, half = shaft_half_period(c, &want);
         if (runge_kutta(c, nx, t, half / 2000.0, 2000)) return 1;
         t += half;
-        double want = -phi0 * exp(-zeta * wn * half), phi = get1(c, S_PHI);
+        double phi = get1(c, S_PHI);
         worst = fabs(phi - want);
         if (report) printf("Shaft (Model Exchange, Runge-Kutta 2000 steps): phi(pi/wd) = %.9g rad (analytic %.9g)\n", phi, want);
-        CHECK(worst < 1e-7 * phi0, "Shaft (Model Exchange): phi(pi/wd) = %.12g, analytic %.12g", phi, want);
+        CHECK(worst < 1e-7 * SHAFT_PHI0, "Shaft (Model Exchange): phi(pi/wd) = %.12g, analytic %.12g", phi, want);
     }
     double x[NX_MAX + 1] = {0.0};
     EXPECT(fmi2GetContinuousStates(c, x, nx + 1), 3);  /* the wrong length */
