@@ -163,7 +163,7 @@ impl Ensemble {
     pub fn step(&mut self, h: f64) {
         let unit = self.unit;
         match unit {
-            Unit::Avx512 => self.step_lanes::<8>(unit, h),
+            Unit::Avx512 => self.step_lanes_short_tail::<8, 4>(unit, h),
             Unit::Avx2 => self.step_lanes::<4>(unit, h),
             Unit::Scalar => self.step_lanes::<1>(unit, h),
         }
@@ -173,57 +173,87 @@ impl Ensemble {
     /// each group's step compiled for `unit` ([`crate::simd::on_unit`]).
     pub fn step_lanes<const W: usize>(&mut self, unit: Unit, h: f64) {
         let numerics = self.numerics;
-        let mut running: Vec<&mut Member> = self
-            .members
+        let mut running = self.running();
+        for group in running.chunks_mut(W) {
+            step_group::<W>(unit, &numerics, group, h);
+        }
+    }
+
+    /// [`Ensemble::step_lanes`] with `W` lanes, except that a last group of at most `V`
+    /// members runs in `V` lanes (20 members on AVX-512: 8 + 8 + 4 instead of three
+    /// groups of 8 with 4 lanes idle). Every grouping gives the same bits.
+    pub fn step_lanes_short_tail<const W: usize, const V: usize>(&mut self, unit: Unit, h: f64) {
+        let numerics = self.numerics;
+        let mut running = self.running();
+        let tail = running.len() % W;
+        let split = if tail > 0 && tail <= V {
+            running.len() - tail
+        } else {
+            running.len()
+        };
+        let (full, short) = running.split_at_mut(split);
+        for group in full.chunks_mut(W) {
+            step_group::<W>(unit, &numerics, group, h);
+        }
+        if !short.is_empty() {
+            step_group::<V>(unit, &numerics, short, h);
+        }
+    }
+
+    /// The members still running.
+    fn running(&mut self) -> Vec<&mut Member> {
+        self.members
             .iter_mut()
             .filter(|m| m.failure.is_none())
-            .collect();
-        for group in running.chunks_mut(W) {
-            let models: Vec<ReducedGear> = group.iter().map(|m| m.model).collect();
-            match numerics.method() {
-                None => crate::simd::on_unit(
+            .collect()
+    }
+}
+
+/// One step of `h` for `group` (at most `W` members) in `W` lanes on `unit`.
+fn step_group<const W: usize>(unit: Unit, numerics: &Numerics, group: &mut [&mut Member], h: f64) {
+    let models: Vec<ReducedGear> = group.iter().map(|m| m.model).collect();
+    match numerics.method() {
+        None => crate::simd::on_unit(
+            unit,
+            GroupStep::<W, NY, _, _> {
+                unit,
+                members: group,
+                h,
+                numerics,
+                systems: &models,
+                kind: |_| Kind::Plain,
+                method: None,
+            },
+        ),
+        Some(LyapunovMethod::TwoTrajectory) => {
+            let systems: Vec<_> = models.iter().map(PairSystem).collect();
+            crate::simd::on_unit(
+                unit,
+                GroupStep::<W, NA, _, _> {
                     unit,
-                    GroupStep::<W, NY, _, _> {
-                        unit,
-                        members: group,
-                        h,
-                        numerics: &numerics,
-                        systems: &models,
-                        kind: |_| Kind::Plain,
-                        method: None,
-                    },
-                ),
-                Some(LyapunovMethod::TwoTrajectory) => {
-                    let systems: Vec<_> = models.iter().map(PairSystem).collect();
-                    crate::simd::on_unit(
-                        unit,
-                        GroupStep::<W, NA, _, _> {
-                            unit,
-                            members: group,
-                            h,
-                            numerics: &numerics,
-                            systems: &systems,
-                            kind: |_| Kind::Pair,
-                            method: Some(LyapunovMethod::TwoTrajectory),
-                        },
-                    )
-                }
-                Some(LyapunovMethod::Variational) => {
-                    let systems: Vec<_> = models.iter().map(TangentSystem).collect();
-                    crate::simd::on_unit(
-                        unit,
-                        GroupStep::<W, NA, _, _> {
-                            unit,
-                            members: group,
-                            h,
-                            numerics: &numerics,
-                            systems: &systems,
-                            kind: Kind::Tangent,
-                            method: Some(LyapunovMethod::Variational),
-                        },
-                    )
-                }
-            }
+                    members: group,
+                    h,
+                    numerics,
+                    systems: &systems,
+                    kind: |_| Kind::Pair,
+                    method: Some(LyapunovMethod::TwoTrajectory),
+                },
+            )
+        }
+        Some(LyapunovMethod::Variational) => {
+            let systems: Vec<_> = models.iter().map(TangentSystem).collect();
+            crate::simd::on_unit(
+                unit,
+                GroupStep::<W, NA, _, _> {
+                    unit,
+                    members: group,
+                    h,
+                    numerics,
+                    systems: &systems,
+                    kind: Kind::Tangent,
+                    method: Some(LyapunovMethod::Variational),
+                },
+            )
         }
     }
 }
@@ -899,6 +929,16 @@ mod tests {
         for locate in [true, false] {
             compare(&mixed(Excitation::Time), numerics(locate, 0), 0, 24);
         }
+    }
+
+    #[test]
+    fn members_give_the_bits_of_single_engines_in_every_grouping() {
+        // Thirteen members: on AVX-512 a group of 8 and one of 5 in 8 lanes, then, once the
+        // diverging member has failed, 8 and 4 in 4 lanes (`step_lanes_short_tail`).
+        let mut models = mixed(Excitation::Time);
+        models.extend(mixed(Excitation::Time)[4..8].iter().copied());
+        assert_eq!(models.len(), 13);
+        compare(&models, numerics(true, 0), 2, 12);
     }
 
     #[test]

@@ -54,17 +54,14 @@ impl Unit {
             .unwrap_or(Self::Scalar)
     }
 
-    /// The unit ensembles run on by default: AVX2 where the CPU has it (also beside
-    /// AVX-512: with the per-member work between lockstep substeps still scalar, eight
-    /// AVX-512 lanes took 1.4–1.6× the CPU time of four AVX2 lanes per member on this
-    /// project's Xeon, `bench_native --ensemble 2000 UNIT L`), else the baseline.
+    /// The unit ensembles run on by default: the widest the CPU has ([`Unit::best`]).
+    /// Eight AVX-512 lanes ran 10–20 % more member-periods per CPU second than four AVX2
+    /// lanes on this project's Xeon (`bench_native --ensemble 600 avx512|avx2 0 strip|low`,
+    /// alternated) once the kernel's stage sums were unrolled for them
+    /// ([`crate::model::kernel`]); before, they ran at half the rate.
     /// [`crate::ensemble::Ensemble::with_unit`] picks another.
     pub fn for_ensembles() -> Self {
-        if Self::Avx2.available() {
-            Self::Avx2
-        } else {
-            Self::Scalar
-        }
+        Self::best()
     }
 
     /// f64 lanes of one register of the unit (1 for the baseline).

@@ -48,14 +48,17 @@ _SHARED = ("tolerance", "lyapunov_d0")
 
 
 def lanes() -> int:
-    """f64 lanes of the vector unit the FMU's ensembles run on on this CPU: 4 with AVX2 (also
-    beside AVX-512, which is slower per member here; ``Unit::for_ensembles`` in src/simd.rs),
-    else 1 (read from /proc/cpuinfo; 4 where it cannot be read)."""
+    """f64 lanes of the vector unit the FMU's ensembles run on on this CPU
+    (``Unit::for_ensembles`` in src/simd.rs, the widest): 8 with AVX-512 (F, DQ and VL), 4
+    with AVX2, else 1 (read from /proc/cpuinfo; 4 where it cannot be read)."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
                 if line.startswith("flags"):
-                    return 4 if "avx2" in line.split(":", 1)[1].split() else 1
+                    flags = set(line.split(":", 1)[1].split())
+                    if {"avx512f", "avx512dq", "avx512vl"} <= flags:
+                        return 8
+                    return 4 if "avx2" in flags else 1
     except OSError:
         pass
     return 4
@@ -63,8 +66,8 @@ def lanes() -> int:
 
 def default_size() -> int:
     """The ``ensemble_size`` the harness asks for: :data:`LANE_MULTIPLE` members per lane of
-    the unit the ensembles run on, at most :data:`MAX_MEMBERS` (32 on AVX2, 8 on the
-    baseline). ``GEARSIM_ENSEMBLE`` overrides it (1: no ensembles)."""
+    the unit the ensembles run on, at most :data:`MAX_MEMBERS` (64 on AVX-512, 32 on AVX2, 8
+    on the baseline). ``GEARSIM_ENSEMBLE`` overrides it (1: no ensembles)."""
     text = os.environ.get("GEARSIM_ENSEMBLE")
     if text:
         return max(1, min(MAX_MEMBERS, int(text)))
