@@ -21,7 +21,8 @@ use crate::model::{state, wrap_tau, Excitation, PairSystem, ReducedGear, Tangent
 use crate::simd::Unit;
 use crate::slave::SlaveError;
 use crate::solver::{
-    all_finite, Integrator, Lane, Lanes, Mode, OdeSystem, SolverError, SolverSettings, MAX_SUBSTEPS,
+    all_finite, each_index, Integrator, Lane, Lanes, Mode, OdeSystem, SolverError, SolverSettings,
+    MAX_SUBSTEPS,
 };
 use std::f64::consts::TAU;
 
@@ -687,12 +688,13 @@ fn renormalize_lanes<const W: usize, const M: usize>(
         LyapunovMethod::Variational => z[NY + i],
     };
     // The scalar sum starts at −0.0, which adds nothing to the first square.
+    let wide = W > 4;
     let d = difference(0, z);
     let mut squares = d * d;
-    for i in 1..p {
+    each_index!(wide, 1..p, |i| {
         let d = difference(i, z);
         squares = squares + d * d;
-    }
+    });
     let mut l = squares;
     for x in l.0.iter_mut() {
         *x = x.sqrt();
@@ -717,17 +719,23 @@ fn renormalize_lanes<const W: usize, const M: usize>(
         LyapunovMethod::TwoTrajectory => Lanes(std::array::from_fn(|k| d0 / l.0[k])),
         LyapunovMethod::Variational => l,
     };
-    let keep: [u64; W] = std::array::from_fn(|k| if apply[k] { 0 } else { u64::MAX });
-    for i in 0..p {
+    let mut keep = [0u64; W];
+    for (kept, &a) in keep.iter_mut().zip(&apply) {
+        *kept = if a { 0 } else { u64::MAX };
+    }
+    // Plain lane loops (not `array::from_fn`), which map onto the unit's registers.
+    each_index!(wide, 0..p, |i| {
         let (r, v) = (z[i], z[NY + i]);
         let new = match method {
             LyapunovMethod::TwoTrajectory => r + (v - r) * scale,
-            LyapunovMethod::Variational => Lanes(std::array::from_fn(|k| v.0[k] / scale.0[k])),
+            LyapunovMethod::Variational => v / scale,
         };
-        z[NY + i] = Lanes(std::array::from_fn(|k| {
-            f64::from_bits((new.0[k].to_bits() & !keep[k]) | (v.0[k].to_bits() & keep[k]))
-        }));
-    }
+        let mut kept = new;
+        for (((o, n), v), m) in kept.0.iter_mut().zip(new.0).zip(v.0).zip(keep) {
+            *o = f64::from_bits((n.to_bits() & !m) | (v.to_bits() & m));
+        }
+        z[NY + i] = kept;
+    });
 }
 
 /// The tangent's dead-zone slopes of lane `k` from its contact sides (with location).

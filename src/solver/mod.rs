@@ -15,6 +15,7 @@ mod lanes;
 mod stepper;
 
 pub use gill::{gill_step, gill_step_generic, gill_step_in_mode, GillTableau, GILL};
+pub(crate) use lanes::each_index;
 pub use lanes::{all_finite, Lane, Lanes, StepCache};
 pub(crate) use stepper::Mode;
 pub use stepper::{Integrator, SolverError, SolverSettings, Stats, MAX_SUBSTEPS};
