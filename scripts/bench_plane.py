@@ -93,8 +93,10 @@ def paper_strip(fmu: str, workers: int | None, rows: int,
     cells along ω over the same ranges (every 150/rows-th row of the 150 × 150 plane, so its
     share of periodic and chaotic cells is the full plane's), 300 transient + 1000 recorded
     periods, fixed initial state, steps_per_period 128, once without λ₁ and once per λ₁ mode;
-    scaled by 150/rows to the full plane; with ensembles (``--ensemble 0``, the default) and, for
-    λ₁ on the aperiodic cells, cell by cell (``--ensemble 1``) in the same run."""
+    scaled to the full plane with what does not grow with the rows (measured on a plane of one
+    row) counted once (the whole strip's time scaled by 150/rows is printed too); with
+    ensembles (``--ensemble 0``, the default) and, for λ₁ on the aperiodic cells, cell by cell
+    (``--ensemble 1``) in the same run."""
     import numpy as np
 
     from gearsim.compute.grid import CLASS_CODE
@@ -108,22 +110,32 @@ def paper_strip(fmu: str, workers: int | None, rows: int,
     runs = [(f"{label}, ensembles" if e != 1 else f"{label}, cell by cell", dict(kw, ensemble=e))
             for e in ensembles for label, kw in cases
             if e != 1 or kw.get("lyapunov_cells") == "aperiodic"]
-    for label, kw in runs:
+    def strip(nrows: int, kw: dict):
         with tempfile.TemporaryDirectory(prefix="bench_strip_") as out:
             c0 = _cpu()
             t0 = time.perf_counter()
-            ds = run_plane(fmu, "En:1.2:2.5:150", f"omega:0.74:0.825:{rows}", transient=300,
+            ds = run_plane(fmu, "En:1.2:2.5:150", f"omega:0.74:0.825:{nrows}", transient=300,
                            record=1000, settings={"steps_per_period": 128}, workers=workers,
                            out=out, progress=False, figure=False, **kw)
-            wall = time.perf_counter() - t0
-            cpu = _cpu() - c0
+            return ds, time.perf_counter() - t0, _cpu() - c0
+
+    for label, kw in runs:
+        ds, wall, cpu = strip(rows, kw)
+        # What does not grow with the rows (the FMU's description and extraction, the threads'
+        # start, the files) counts once in the full plane, not 150/rows times: a plane of one
+        # row (the middle one) measures it, as --paper-full does for its derived rows.
+        _, wall_one, _ = strip(1, kw)
+        per_row = max(wall - wall_one, 0.0) / max(rows - 1, 1)
+        fixed = max(wall_one - per_row, 0.0)
         codes = ds["class"].values
         share = {c: float(np.mean(codes == CLASS_CODE[c])) for c in ("P", "QP", "chaos")}
         with_lle = float(np.mean(np.isfinite(ds["lle"].values)))
         print(f"  {label:<34} {wall:7.1f} s for {codes.size} cells -> 150 x 150 in "
-              f"{wall * 150 / rows / 60:5.1f} min (from its {cpu:.1f} CPU s on "
+              f"{(fixed + 150 * per_row) / 60:5.2f} min ({fixed:.1f} s once + 150 rows x "
+              f"{per_row:.2f} s, from the one-row plane's {wall_one:.1f} s; scaled whole: "
+              f"{wall * 150 / rows / 60:5.2f} min; from its {cpu:.1f} CPU s on "
               f"{_cores(workers)} busy cores: "
-              f"{cpu * 150 / rows / _cores(workers) / 60:5.1f} min); "
+              f"{cpu * 150 / rows / _cores(workers) / 60:5.2f} min); "
               f"P {share['P']:.0%}, QP {share['QP']:.0%}, "
               f"chaos {share['chaos']:.0%}, λ₁ computed on {with_lle:.0%} of the cells")
     return 0

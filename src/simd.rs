@@ -163,7 +163,7 @@ fn on<L: Lane, const M: usize, const FRESH: bool>(
         _ => {}
     }
     let _ = unit;
-    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out);
+    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, false);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -178,7 +178,8 @@ fn substep_avx512<L: Lane, const M: usize, const FRESH: bool>(
     h: L,
     out: &mut [L; M],
 ) {
-    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out);
+    // Eight lanes fill a register here: the stage sums unrolled (`kernel::substep`).
+    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, L::WIDTH > 4);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -193,5 +194,5 @@ fn substep_avx2<L: Lane, const M: usize, const FRESH: bool>(
     h: L,
     out: &mut [L; M],
 ) {
-    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out);
+    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, false);
 }

@@ -336,7 +336,10 @@ pub fn phases_at<L: Lane, const M: usize>(c: &Coeffs<L>, y: &[L; M]) -> Phases<L
 
 /// One Gill substep of size `h` from `y` into `out`: with `FRESH`, `f0 = F(y)` is
 /// computed here first, else it is given. In time excitation, `rot` holds the rotations
-/// for `h` (recomputed here if it was made for another step size).
+/// for `h` (recomputed here if it was made for another step size). `unroll`: the stage sums
+/// as straight-line code (`each_index!` of `solver::lanes`; for more than four lanes on a unit
+/// that holds them in its registers, where it is a constant: only there the compiler spends
+/// the time on the long unrolled code).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
@@ -347,6 +350,7 @@ pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
     f0: &mut [L; M],
     h: L,
     out: &mut [L; M],
+    unroll: bool,
 ) {
     let t = &GILL;
     let a = |v: f64| L::splat(v);
@@ -391,16 +395,15 @@ pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
     );
     // Written out: `[0, 1, 2, 3].map(..)` stays a call for eight lanes.
     let hb = [h * a(t.b[0]), h * a(t.b[1]), h * a(t.b[2]), h * a(t.b[3])];
-    let wide = L::WIDTH > 4;
-    each_index!(wide, 0..M, |i| stage[i] = y[i] + h10 * f0[i]);
+    each_index!(unroll, 0..M, |i| stage[i] = y[i] + h10 * f0[i]);
     field(c, kind, &stage, &at(c, &ph0, rot, 0, &stage), &mut k2);
-    each_index!(wide, 0..M, |i| stage[i] =
+    each_index!(unroll, 0..M, |i| stage[i] =
         y[i] + (h20 * f0[i] + h21 * k2[i]));
     field(c, kind, &stage, &at(c, &ph0, rot, 0, &stage), &mut k3);
-    each_index!(wide, 0..M, |i| stage[i] =
+    each_index!(unroll, 0..M, |i| stage[i] =
         y[i] + (h31 * k2[i] + h32 * k3[i]));
     field(c, kind, &stage, &at(c, &ph0, rot, 1, &stage), &mut k4);
-    each_index!(wide, 0..M, |i| out[i] = y[i]
+    each_index!(unroll, 0..M, |i| out[i] = y[i]
         + (hb[0] * f0[i] + hb[1] * k2[i] + hb[2] * k3[i] + hb[3] * k4[i]));
 }
 
