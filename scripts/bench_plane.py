@@ -153,7 +153,7 @@ def paper_full(fmu: str, workers: int | None, rows: int, every: int) -> int:
       run one after another on one instance, as ``gear paper`` runs them.
 
     The sum is what the full run would take at the measured rates (wall seconds; the planes
-    on this process's threads, or a LocalCluster for the derived rows, as ``gear paper``).
+    on this process's threads, as ``gear paper`` runs them).
     Each sweep's sample includes its figure, which the full run draws once: a few seconds
     too many per sweep. The derived-rows panel is also run on one row, to take out what does
     not grow with its rows."""
@@ -178,8 +178,8 @@ def paper_full(fmu: str, workers: int | None, rows: int, every: int) -> int:
                     kw = dict(transient=panel.transient_full, record=panel.record_full,
                               init=panel.init, lyapunov=panel.lyapunov)
                     if panel.derived:
-                        # A plane of rows, each its own run on one LocalCluster, and the
-                        # figure: what does not grow with the rows (the cluster's start, the
+                        # A plane of rows, each its own run (on threads), and the
+                        # figure: what does not grow with the rows (the threads' start, the
                         # figure) is the time of one row less the time per row.
                         run_derived_rows(fmu, x, y, settings=panel.settings,
                                          derived=panel.derived, out=pathlib.Path(out) / "a",

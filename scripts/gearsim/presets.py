@@ -360,13 +360,15 @@ def run_derived_rows(fmu, x: tuple, y: tuple, *, settings: dict, derived: dict,
                      workers: int | None = None, progress: bool = True, resume: bool = False):
     """A plane whose settings depend on the y axis (``derived``, see :class:`PlanePanel`):
     :func:`gearsim.studies.plane.run_plane` once per row of cells (a 1-cell y axis over that row's interval,
-    ``settings`` plus the row's derived values), all rows on one ``LocalCluster``, in
-    ``out/rows/row_NNN/``; then the rows are assembled into one plane (``out/plane.nc``,
+    ``settings`` plus the row's derived values), in ``out/rows/row_NNN/``, each row on a
+    thread per core in this process as :func:`run_plane` runs a plane (``workers``: all rows
+    on one ``LocalCluster`` of that many processes instead); then the rows are assembled into one plane (``out/plane.nc``,
     ``plane.csv``, ``plane.png``, as ``run_plane`` writes them) with the rule in the metadata
     (``derived``, ``derived_rule``). Every cell is computed as ``run_plane`` would compute it
     with those settings (fixed initial state: the block shape does not matter). ``resume``
     keeps the finished blocks of every row (``run_plane(resume=True)`` per row). Returns the
     assembled Dataset."""
+    import contextlib
     import hashlib
     import math
 
@@ -389,6 +391,7 @@ def run_derived_rows(fmu, x: tuple, y: tuple, *, settings: dict, derived: dict,
         known.add(target)
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    threads = workers is None
     workers = workers or default_workers()
     # Enough tasks per row to keep every worker busy up to the row's end.
     cols = max(1, min(DEFAULT_BLOCK_COLS, math.ceil(xa.n / (4 * workers))))
@@ -399,14 +402,19 @@ def run_derived_rows(fmu, x: tuple, y: tuple, *, settings: dict, derived: dict,
 
     bar = tqdm(total=xa.n * ya.n, unit="cell", desc="plane (rows)", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
-    with local_cluster(workers) as cluster:
+    # Threads: no cluster to start and no block travels through pickles. Fig. 7's T₁ plane
+    # at the paper's resolution, estimated from 5 rows and 1 (as `./scripts/bench
+    # --paper-full` does), alternated twice: 9.5–10.2 min on threads, 12.6–13.1 on the
+    # LocalCluster of two workers.
+    with contextlib.nullcontext() if threads else local_cluster(workers) as cluster:
         for i in range(ya.n):
             row_axis = Axis(ya.name, float(edges[i]), float(edges[i + 1]), 1)
             value = row_axis.centre(0)  # what the FMU gets for the y variable
             extra = derived_values(derived, {**settings, ya.name: value})
             ds_row = run_plane(
                 fmu, xa, row_axis, transient=transient, record=record,
-                settings={**settings, **extra}, init="fixed", scheduler=cluster.scheduler_address,
+                settings={**settings, **extra}, init="fixed",
+                scheduler=None if threads else cluster.scheduler_address,
                 out=out / "rows" / f"row_{i:03d}", lyapunov=lyapunov, block=(1, cols),
                 progress=False, figure=False, resume=resume)
             rows.append(ds_row)
@@ -433,7 +441,8 @@ def run_derived_rows(fmu, x: tuple, y: tuple, *, settings: dict, derived: dict,
         "wall_seconds_last_run": round(wall, 3),
         "cells_computed_last_run": int(sum(int(r.attrs.get("cells_computed_last_run", 0))
                                            for r in rows)),
-        "cluster": f"LocalCluster({workers} workers), one run_plane per row",
+        "cluster": (f"{workers} threads in one process" if threads
+                    else f"LocalCluster({workers} workers)") + ", one run_plane per row",
     })
     for k, v in (attrs or {}).items():
         attrs0[str(k)] = v if isinstance(v, (str, int, float)) else json.dumps(v)
