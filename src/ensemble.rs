@@ -214,49 +214,42 @@ impl Ensemble {
 fn step_group<const W: usize>(unit: Unit, numerics: &Numerics, group: &mut [&mut Member], h: f64) {
     let models: Vec<ReducedGear> = group.iter().map(|m| m.model).collect();
     match numerics.method() {
-        None => crate::simd::on_unit(
-            unit,
-            GroupStep::<W, NY, _, _> {
-                unit,
-                members: group,
-                h,
-                numerics,
-                systems: &models,
-                kind: |_| Kind::Plain,
-                method: None,
-            },
-        ),
+        None => run_group_on::<W, NY, _, _>(unit, group, h, numerics, &models, |_| Kind::Plain),
         Some(LyapunovMethod::TwoTrajectory) => {
             let systems: Vec<_> = models.iter().map(PairSystem).collect();
-            crate::simd::on_unit(
-                unit,
-                GroupStep::<W, NA, _, _> {
-                    unit,
-                    members: group,
-                    h,
-                    numerics,
-                    systems: &systems,
-                    kind: |_| Kind::Pair,
-                    method: Some(LyapunovMethod::TwoTrajectory),
-                },
-            )
+            run_group_on::<W, NA, _, _>(unit, group, h, numerics, &systems, |_| Kind::Pair)
         }
         Some(LyapunovMethod::Variational) => {
             let systems: Vec<_> = models.iter().map(TangentSystem).collect();
-            crate::simd::on_unit(
-                unit,
-                GroupStep::<W, NA, _, _> {
-                    unit,
-                    members: group,
-                    h,
-                    numerics,
-                    systems: &systems,
-                    kind: Kind::Tangent,
-                    method: Some(LyapunovMethod::Variational),
-                },
-            )
+            run_group_on::<W, NA, _, _>(unit, group, h, numerics, &systems, Kind::Tangent)
         }
     }
+}
+
+/// [`GroupStep`] of `systems` (one per member, `M` states each) compiled for `unit`.
+fn run_group_on<const W: usize, const M: usize, S, K>(
+    unit: Unit,
+    members: &mut [&mut Member],
+    h: f64,
+    numerics: &Numerics,
+    systems: &[S],
+    kind: K,
+) where
+    S: OdeSystem<M>,
+    K: Fn(Option<[Lanes<W>; 2]>) -> Kind<Lanes<W>>,
+{
+    crate::simd::on_unit(
+        unit,
+        GroupStep::<W, M, S, K> {
+            unit,
+            members,
+            h,
+            numerics,
+            systems,
+            kind,
+            method: numerics.method(),
+        },
+    );
 }
 
 /// What follows the piece being integrated, in [`Engine::advance`]'s loop.
