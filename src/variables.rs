@@ -426,15 +426,22 @@ impl ModelInfo {
     /// The instantiation token: a UUID-formatted hash of everything in the variable table
     /// and the identifier, so it changes exactly when the table does.
     pub fn guid(&self) -> String {
-        let mut text = String::from(self.identifier);
+        use std::fmt::Write as _;
+        // The text is hashed as it is formatted (two FNV-1a hashes at once), never built:
+        // CombiningGear's table formats to about 1.5 MB, which took 9 ms per instantiation.
+        let mut h = Fnv1a2 {
+            h1: 0xcbf2_9ce4_8422_2325,
+            h2: 0x8422_2325_cbf2_9ce4,
+        };
+        h.feed(self.identifier.as_bytes());
         for v in self.variables {
-            text.push_str(&format!("|{v:?}"));
+            // Writing into the hasher cannot fail.
+            let _ = write!(h, "|{v:?}");
         }
         for e in self.event_indicators {
-            text.push_str(&format!("|event indicator {e}"));
+            let _ = write!(h, "|event indicator {e}");
         }
-        let h1 = fnv1a64(text.as_bytes(), 0xcbf2_9ce4_8422_2325);
-        let h2 = fnv1a64(text.as_bytes(), 0x8422_2325_cbf2_9ce4);
+        let Fnv1a2 { h1, h2 } = h;
         format!(
             "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
             h1 >> 32,
@@ -446,12 +453,37 @@ impl ModelInfo {
     }
 }
 
+/// Two FNV-1a hashes (from two offset bases) of the text written into it.
+struct Fnv1a2 {
+    h1: u64,
+    h2: u64,
+}
+
+impl Fnv1a2 {
+    fn feed(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.h1 = (self.h1 ^ u64::from(b)).wrapping_mul(FNV_PRIME);
+            self.h2 = (self.h2 ^ u64::from(b)).wrapping_mul(FNV_PRIME);
+        }
+    }
+}
+
+impl std::fmt::Write for Fnv1a2 {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        self.feed(s.as_bytes());
+        Ok(())
+    }
+}
+
+/// The 64-bit FNV prime.
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
+
 /// FNV-1a, 64 bit, from a given offset basis.
 pub fn fnv1a64(bytes: &[u8], basis: u64) -> u64 {
     let mut h = basis;
     for &b in bytes {
         h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        h = h.wrapping_mul(FNV_PRIME);
     }
     h
 }
