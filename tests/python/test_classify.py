@@ -164,3 +164,20 @@ def test_failed_and_degenerate_inputs():
     assert classify(cycle(1, n=5), None).cls == "unconverged"
     # A 1-D sequence is one coordinate.
     assert classify(cycle(3, d=1)[:, 0], -0.01).period == 3
+
+
+@pytest.mark.parametrize("n, d, kmax", [(100, 4, 50), (500, 4, 64), (17, 2, 8), (9, 1, 4)])
+def test_return_errors_all_at_once_are_those_of_one_lag_at_a_time(n, d, kmax):
+    """The return errors computed in one pass (all lags at once) are, bit for bit, the
+    definition's max over i, j of |W[i+k, j] − W[i, j]| / S taken lag by lag, asked for in any
+    order."""
+    from gearsim.compute.classify import _Returns
+
+    w = np.random.default_rng(n * d).standard_normal((n, d))
+    s = 0.7
+    want = [float(np.max(np.abs(w[k:] - w[:-k]))) / s for k in range(1, kmax + 1)]
+    assert _Returns(w, kmax, s).all().tolist() == want
+    r = _Returns(w, kmax, s)
+    assert [r[i] for i in reversed(range(kmax))] == want[::-1]
+    assert _Returns(w, kmax, s).first(max(want) * 2) == 1
+    assert _Returns(w, kmax, s).first(min(want) / 2) is None
