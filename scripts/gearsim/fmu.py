@@ -33,6 +33,7 @@ state.
 from __future__ import annotations
 
 import atexit
+import gc
 import hashlib
 import os
 import pathlib
@@ -148,7 +149,15 @@ def model_description(path: str | os.PathLike):
     with _EXTRACT_LOCK:
         md = _DESCRIPTIONS.get(key)
     if md is None:
-        md = read_model_description(str(path))
+        # The parse makes some 40 000 objects, none of them garbage: collecting meanwhile
+        # only walks them again (a tenth of the parse's 0.19 s).
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            md = read_model_description(str(path))
+        finally:
+            if collecting:
+                gc.enable()
         with _EXTRACT_LOCK:
             md = _DESCRIPTIONS.setdefault(key, md)
     return md

@@ -16,6 +16,7 @@ import difflib
 import math
 import numbers
 import os
+import weakref
 from typing import Any, Iterable, Mapping, Sequence
 
 __all__ = ["UsageError", "SettingsError", "show", "one_line", "parse_settings", "parse_value",
@@ -114,8 +115,26 @@ def parse_value(text: Any, vtype: str) -> Any:
 
 
 def variables(md) -> dict[str, Any]:
-    """``{name: ModelVariable}`` of a model description."""
-    return {v.name: v for v in md.modelVariables}
+    """``{name: ModelVariable}`` of a model description (made once per description and
+    variable list: CombiningGear has 5 781 variables and a plane's checks ask 17 times)."""
+    listed = md.modelVariables
+    try:
+        made = _BY_NAME.get(md)
+    except TypeError:  # a description that cannot be weakly referenced
+        made = None
+    if made is not None and made[0] is listed and made[1] == len(listed):
+        return made[2]
+    table = {v.name: v for v in listed}
+    try:
+        _BY_NAME[md] = (listed, len(listed), table)
+    except TypeError:
+        pass
+    return table
+
+
+#: The tables :func:`variables` made, per description (dropped with it).
+_BY_NAME: "weakref.WeakKeyDictionary[Any, tuple[list, int, dict[str, Any]]]" = \
+    weakref.WeakKeyDictionary()
 
 
 def find_variable(md, name: str, subject: str, *, to_set: bool = False):

@@ -44,7 +44,7 @@ try:
     from gearsim.plot.process import _serve
 except ImportError:
     sys.exit(3)
-sys.exit(_serve(sys.argv[1:]))
+_serve(sys.argv[1:], leave=True)
 """
 
 
@@ -183,9 +183,12 @@ class FigureProcess:
         self.close()
 
 
-def _serve(modules: Sequence[str]) -> int:
+def _serve(modules: Sequence[str], leave: bool = False) -> int:
     """The helper: import ``modules``, read one pickled call from standard input, make it,
-    write ("ok", None) or ("error", text) to standard output."""
+    write ("ok", None) or ("error", text) to standard output. ``leave``: then end the
+    process at once (``os._exit``, its output flushed and its figure written and closed):
+    tearing down an interpreter with matplotlib loaded takes a tenth of a second, which the
+    parent, waiting for it to exit, would spend idle."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # its parent decides when it stops
@@ -201,6 +204,13 @@ def _serve(modules: Sequence[str]) -> int:
     if answer is not None:
         answers.write(pickle.dumps(answer))
         answers.flush()
+    if leave:
+        for stream in (answers, sys.stderr, sys.__stdout__):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(0)
     return 0
 
 
