@@ -148,26 +148,42 @@ def paper_full(fmu: str, workers: int | None, rows: int, every: int) -> int:
     - each plane panel at its full settings (150 cells along x, its transient and recorded
       periods, its λ₁ and initial state, the derived row settings of Fig. 7) on ``rows`` rows
       over its y range, scaled by n_full/rows;
-    - each sweep panel at its full transient and recorded periods on every ``every``-th value
-      (num_full/every values, both directions as the preset), scaled by ``every``; sweeps
-      run one after another on one instance, as ``gear paper`` runs them.
+    - each sweep figure's panels at their full transient and recorded periods on every
+      ``every``-th value (num_full/every values, both directions as the preset), scaled by
+      num_full/num; the panels of a figure run on a thread per core, each on its own
+      instance, as ``gear paper`` runs them (:func:`gearsim.presets.run_sweep_panels`).
 
     The sum is what the full run would take at the measured rates (wall seconds; the planes
     on this process's threads, as ``gear paper`` runs them).
     Each sweep's sample includes its figure, which the full run draws once: a few seconds
-    too many per sweep. The derived-rows panel is also run on one row, to take out what does
+    too many per figure. The derived-rows panel is also run on one row, to take out what does
     not grow with its rows."""
     import math
 
-    from gearsim.fmu import GearFMU
-    from gearsim.presets import PRESETS, run_derived_rows
+    from gearsim.presets import PRESETS, run_derived_rows, run_sweep_panels
     from gearsim.studies.plane import run_plane
-    from gearsim.studies.sweep import sweep_to_dir
 
     print(f"gear paper --full estimate: each plane panel on {rows} rows of its 150 x 150 "
           f"cells, each sweep panel on every {every}th value; each scaled to the whole run")
     total = 0.0
     for fig, preset in PRESETS.items():
+        if preset.kind == "sweep":
+            # The figure's panels together, on threads, each scaled by its own sample:
+            # the figure's wall time times the (equal) scale of its panels.
+            def sample(panel):
+                return max(2, math.ceil(panel.num_full / every))
+
+            with tempfile.TemporaryDirectory(prefix="bench_full_") as out:
+                t0 = time.perf_counter()
+                run_sweep_panels(fmu, fig, pathlib.Path(out), full=True, quiet=True,
+                                 num=sample)
+                wall = time.perf_counter() - t0
+            scale = max(p.num_full / sample(p) for p in preset.panels)
+            total += wall * scale
+            names = ", ".join(p.name for p in preset.panels)
+            print(f"  Fig. {fig} {len(preset.panels)} sweep panels ({names}), every {every}th "
+                  f"value: {wall:6.1f} s -> {wall * scale / 60:5.1f} min")
+            continue
         for panel in preset.panels:
             with tempfile.TemporaryDirectory(prefix="bench_full_") as out:
                 t0 = time.perf_counter()
@@ -201,19 +217,6 @@ def paper_full(fmu: str, workers: int | None, rows: int, every: int) -> int:
                     run_plane(fmu, x, y, settings=panel.settings, out=out, progress=False,
                               figure=False, workers=workers, **kw)
                     scale, what = n / rows, f"{n} x {rows} cells"
-                else:
-                    num = max(2, math.ceil(panel.num_full / every))
-                    g = GearFMU(fmu, instance_name="bench", lyapunov=panel.lyapunov)
-                    try:
-                        sweep_to_dir(None, pathlib.Path(out), param=panel.param,
-                                     start=panel.start, stop=panel.stop, num=num,
-                                     direction=panel.direction,
-                                     transient=panel.transient_full,
-                                     record=panel.record_full, settings=panel.settings,
-                                     lyapunov_method=panel.lyapunov, quiet=True, fmu=g)
-                    finally:
-                        g.close()
-                    scale, what = panel.num_full / num, f"{num} of {panel.num_full} values"
                 wall = time.perf_counter() - t0
             total += wall * scale
             print(f"  Fig. {fig} {panel.name:<16} {what:<22} {wall:6.1f} s -> "

@@ -8,11 +8,12 @@ output), the assembled figure ``figN.png`` and ``meta.json`` with every setting,
 and — where the paper leaves a setting out or where our model needs another one — the value
 chosen and why.
 
-Sweep figures (2, 3, 6, 8) are computed with :func:`gearsim.studies.sweep.sweep_to_dir`, plane
-figures (4, 5, 7) with :func:`gearsim.studies.plane.run_plane` (:func:`run_plane_panel`). A
-panel with ``derived`` settings (Fig. 7's T₁ axis: T₂ = T₁ and the balanced load
-T_L = (T₁ + T₂) r₃/r₁ follow T₁) is run one row of cells at a time on one LocalCluster and
-assembled into one plane (:func:`run_derived_rows`). ``resume`` keeps the finished blocks of
+Sweep figures (2, 3, 6, 8) are computed with :func:`gearsim.studies.sweep.sweep_to_dir`, the
+panels of a figure on a thread per core (:func:`run_sweep_panels`); plane figures (4, 5, 7)
+with :func:`gearsim.studies.plane.run_plane` (:func:`run_plane_panel`). A panel with
+``derived`` settings (Fig. 7's T₁ axis: T₂ = T₁ and the balanced load T_L = (T₁ + T₂) r₃/r₁
+follow T₁) is run one row of cells at a time, each row's blocks on the threads, and assembled
+into one plane (:func:`run_derived_rows`). ``resume`` keeps the finished blocks of
 interrupted planes.
 
 Units: ω, Eₙ, b, ξ, m_k dimensionless (Eₙ and b in units of b_c = 100 µm; see the model
@@ -32,7 +33,7 @@ from typing import Any
 from . import atomic
 
 __all__ = ["SweepPanel", "PlanePanel", "Preset", "PRESETS", "run_preset", "run_plane_panel",
-           "run_derived_rows"]
+           "run_derived_rows", "run_sweep_panels"]
 
 
 @dataclass(frozen=True)
@@ -452,14 +453,102 @@ def run_derived_rows(fmu, x: tuple, y: tuple, *, settings: dict, derived: dict,
     return ds
 
 
+def run_sweep_panels(fmu, fig: str, root: pathlib.Path, *, full: bool, quiet: bool = False,
+                     num=None, threads: int | None = None) -> list[tuple[pathlib.Path, dict]]:
+    """Run the sweep panels of figure ``fig`` into ``root/<panel>/`` (each a complete
+    :func:`gearsim.studies.sweep.sweep_to_dir` folder) on ``threads`` threads (default: one
+    per core, at most one per panel), each panel on its own FMU instance; returns
+    (folder, the panel's metadata) in the order of the panels. ``num(panel)``, if given, is
+    the number of values of a panel instead of its ``num`` / ``num_full`` (the benchmark's
+    sample).
+
+    The panels are independent (every sweep starts from the FMU's initial state), so their
+    files are the same bits on any number of threads. A panel that fails, and Ctrl-C, stop the
+    others after the value they are computing (:class:`gearsim.studies.sweep.SweepCancelled`);
+    the first failure (or the KeyboardInterrupt) is raised once they have stopped."""
+    import concurrent.futures
+    import threading
+
+    from .distribute import default_workers
+    from .fmu import GearFMU
+    from .studies.sweep import SweepCancelled, sweep_to_dir
+
+    preset = PRESETS[fig]
+    panels = list(preset.panels)
+    stop = threading.Event()
+
+    def one(panel: SweepPanel) -> tuple[pathlib.Path, dict]:
+        folder = root / panel.name
+        n = num(panel) if num is not None else (panel.num_full if full else panel.num)
+        transient = panel.transient_full if full else panel.transient
+        record = panel.record_full if full else panel.record
+        if stop.is_set():
+            raise SweepCancelled(f"Fig. {fig} {panel.name} not started")
+        if not quiet:
+            print(f"gear paper: Fig. {fig} {panel.name}: {panel.param} ∈ "
+                  f"[{panel.start}, {panel.stop}], {n} values × {panel.direction}, "
+                  f"{transient}+{record} periods, {panel.settings}", flush=True)
+        g = GearFMU(fmu, instance_name=f"paper{fig}-{panel.name}", lyapunov=panel.lyapunov)
+        try:
+            sweep_to_dir(None, folder, param=panel.param, start=panel.start, stop=panel.stop,
+                         num=n, direction=panel.direction, transient=transient,
+                         record=record, settings=panel.settings,
+                         lyapunov_method=panel.lyapunov, title=f"Fig. {fig}: {panel.title}",
+                         extra_meta={"paper_figure": fig, "panel": panel.name,
+                                     "paper": preset.paper, "choices": preset.choices},
+                         quiet=True, fmu=g, cancel=stop)
+        except SweepCancelled:
+            raise
+        except BaseException:
+            stop.set()  # at once: a panel waiting for this thread must not start
+            raise
+        finally:
+            g.close()
+        return folder, {"name": panel.name, "folder": panel.name, "param": panel.param,
+                        "start": panel.start, "stop": panel.stop, "num": n,
+                        "transient": transient, "record": record,
+                        "direction": panel.direction, "lyapunov": panel.lyapunov,
+                        "settings": panel.settings}
+
+    workers = max(1, min(threads or default_workers(), len(panels)))
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers,
+                                                 thread_name_prefix=f"gearsim-fig{fig}")
+    futures = [pool.submit(one, panel) for panel in panels]
+    try:
+        # Waited for in short slices: a Ctrl-C that reaches another thread is acted on here
+        # within one slice.
+        pending = set(futures)
+        while pending:
+            _, pending = concurrent.futures.wait(
+                pending, timeout=0.25, return_when=concurrent.futures.FIRST_EXCEPTION)
+            if any(f.done() and f.exception() is not None for f in futures):
+                break
+        failed = [f for f in futures if f.done() and f.exception() is not None]
+        if failed:
+            # The others stop after their current value; the first failure in panel order
+            # is raised (the cancellations it causes come later and are not looked at).
+            stop.set()
+            for f in futures:
+                f.cancel()
+            pool.shutdown(wait=True)
+            raise failed[0].exception()
+        return [f.result() for f in futures]
+    except KeyboardInterrupt:
+        stop.set()
+        for f in futures:
+            f.cancel()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+
+
 def run_preset(fig: str, out: str | pathlib.Path, *, full: bool = False,
                fmu: str = "CombiningGear", quiet: bool = False, resume: bool = False) -> dict:
     """Run the preset of figure ``fig`` into ``out/fig<fig>/``; returns its meta dict.
     ``resume``: plane panels keep the finished blocks of an interrupted run (sweeps are
     recomputed)."""
-    from .fmu import GearFMU, resolve_fmu
+    from .fmu import resolve_fmu
     from .plot.paper import plane_figure, sweep_figure, sweep_subtitle
-    from .studies.sweep import sweep_to_dir
 
     preset = PRESETS[fig]
     root = pathlib.Path(out) / f"fig{fig}"
@@ -473,34 +562,9 @@ def run_preset(fig: str, out: str | pathlib.Path, *, full: bool = False,
     }
     folders: list[pathlib.Path] = []
     if preset.kind == "sweep":
-        g = GearFMU(fmu, instance_name=f"paper{fig}", lyapunov=2)
-        try:
-            for panel in preset.panels:
-                folder = root / panel.name
-                num = panel.num_full if full else panel.num
-                transient = panel.transient_full if full else panel.transient
-                record = panel.record_full if full else panel.record
-                if not quiet:
-                    print(f"gear paper: Fig. {fig} {panel.name}: {panel.param} ∈ "
-                          f"[{panel.start}, {panel.stop}], {num} values × {panel.direction}, "
-                          f"{transient}+{record} periods, {panel.settings}", flush=True)
-                sweep_to_dir(None, folder, param=panel.param, start=panel.start,
-                             stop=panel.stop, num=num, direction=panel.direction,
-                             transient=transient, record=record, settings=panel.settings,
-                             lyapunov_method=panel.lyapunov, title=f"Fig. {fig}: {panel.title}",
-                             extra_meta={"paper_figure": fig, "panel": panel.name,
-                                         "paper": preset.paper, "choices": preset.choices},
-                             quiet=True, fmu=g)
-                folders.append(folder)
-                meta["panels"].append({"name": panel.name, "folder": panel.name,
-                                       "param": panel.param, "start": panel.start,
-                                       "stop": panel.stop, "num": num,
-                                       "transient": transient, "record": record,
-                                       "direction": panel.direction,
-                                       "lyapunov": panel.lyapunov,
-                                       "settings": panel.settings})
-        finally:
-            g.close()
+        for folder, panel_meta in run_sweep_panels(fmu, fig, root, full=full, quiet=quiet):
+            folders.append(folder)
+            meta["panels"].append(panel_meta)
         sweep_figure(preset, folders, root / f"fig{fig}.png",
                      subtitle=sweep_subtitle(preset, folders, fmu))
         meta["figure_file"] = f"fig{fig}.png"

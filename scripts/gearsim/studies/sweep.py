@@ -8,6 +8,7 @@ import math
 import os
 import pathlib
 import sys
+import threading
 import time
 from typing import Any, Mapping
 
@@ -19,7 +20,16 @@ from ..fmu import GearFMU, resolve_fmu
 from ..plot.sweep import plot_sweep
 from ..store.sweep_files import (DETAIL_COLUMNS, SUMMARY_COLUMNS, SWEEP_COLUMNS, SweepWriter)
 
-__all__ = ["sweep_to_dir"]
+__all__ = ["SweepCancelled", "sweep_to_dir"]
+
+
+#: Sweeps on threads (the paper's sweep panels) draw their figures one at a time: matplotlib
+#: keeps its fonts per thread, but it does not promise that drawing is thread-safe.
+_DRAWING = threading.Lock()
+
+
+class SweepCancelled(Exception):
+    """A sweep stopped by its ``cancel`` event (:func:`sweep_to_dir`)."""
 
 
 def _complete(out: pathlib.Path) -> bool:
@@ -38,7 +48,7 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
                  title: str | None = None,
                  extra_meta: Mapping[str, Any] | None = None, quiet: bool = False,
                  fmu: GearFMU | None = None, allow_large: bool = False,
-                 ensemble: int = 0) -> list[SweepPoint]:
+                 ensemble: int = 0, cancel=None) -> list[SweepPoint]:
     """Run one sweep and write the whole folder (CSV files as it goes, then the figure and
     meta.json). The engine of the ``sweep`` subcommand and of the ``paper`` presets.
 
@@ -46,7 +56,10 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
     :class:`gearsim.settings.UsageError` before anything is written). An earlier complete
     sweep in ``out`` stays as it is until this one completes: the rows go to ``.part`` files
     (and, beside an earlier result, the running metadata to ``meta.json.part``), renamed over
-    the earlier files at the end."""
+    the earlier files at the end. ``cancel`` (a :class:`threading.Event`, when the sweep runs
+    on a thread beside others): once set, the sweep stops after the value it is computing,
+    raising :class:`SweepCancelled`, its rows so far left in the ``.part`` files as an
+    interrupted sweep's."""
     from .. import validate
 
     out = pathlib.Path(out)
@@ -113,6 +126,9 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
         def on_point(p: SweepPoint) -> None:
             writer.write(p)
             done[0] += 1
+            if cancel is not None and cancel.is_set():
+                raise SweepCancelled(f"sweep of {param} into {out} cancelled after "
+                                     f"{done[0]} of {total} values")
             if not quiet:
                 c = p.classification
                 lle = "     n/a  " if math.isnan(p.lle) else f"{p.lle:+.3e}"
@@ -151,8 +167,9 @@ def sweep_to_dir(fmu_spec, out: pathlib.Path, *, param: str, start: float, stop:
         # then renamed over an earlier result, the metadata that says it is complete last.
         figure = out / "sweep.png.part"
         try:
-            plot_sweep(out, figure, param=param, observe=g.observe, title=title,
-                       suffix=".part")
+            with _DRAWING:
+                plot_sweep(out, figure, param=param, observe=g.observe, title=title,
+                           suffix=".part")
             atomic.write_text(out / "meta.json.part", json.dumps(meta, indent=2))
         except BaseException:
             figure.unlink(missing_ok=True)
