@@ -141,8 +141,9 @@ _DESCRIPTIONS: dict[tuple[str, int, int], Any] = {}
 def model_description(path: str | os.PathLike):
     """fmpy's ``read_model_description`` of the FMU file ``path``, parsed and validated once
     per process (keyed by path, size and mtime, as :func:`extracted`): the command line, the
-    validation step and :class:`GearFMU` share it (CombiningGear's description is 1.8 MB of
-    XML, about 15 ms per parse). Callers must not change the object."""
+    validation step and :class:`GearFMU` share it (CombiningGear's description is 2 MB of
+    XML with 5 781 variables, 0.13–0.19 s per parse here). Callers must not change the
+    object."""
     path = pathlib.Path(path)
     st = path.stat()
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
@@ -190,7 +191,7 @@ _EXTRACT_PREFIX = "gearsim-fmu-"
 def _needed_here(name: str) -> bool:
     """The members of an FMU archive an instance on this platform uses: everything but the
     documentation and the binaries of other platforms (CombiningGear's win64 DLL and its
-    documentation are 11 of its 24 MB)."""
+    documentation are 7.2 of its 14 MB, extracted)."""
     from fmpy import platform
 
     if name.startswith("documentation/"):
