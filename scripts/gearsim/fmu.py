@@ -150,18 +150,104 @@ def model_description(path: str | os.PathLike):
     with _EXTRACT_LOCK:
         md = _DESCRIPTIONS.get(key)
     if md is None:
-        # The parse makes some 40 000 objects, none of them garbage: collecting meanwhile
-        # only walks them again (a tenth of the parse's 0.19 s).
-        collecting = gc.isenabled()
-        gc.disable()
-        try:
-            md = read_model_description(str(path))
-        finally:
-            if collecting:
-                gc.enable()
+        md = read_description_cached(path)
         with _EXTRACT_LOCK:
             md = _DESCRIPTIONS.setdefault(key, md)
     return md
+
+
+def read_description_cached(path: str | os.PathLike):
+    """fmpy's ``read_model_description`` of ``path`` (validated), or the same object as it
+    was pickled after an earlier parse of the same ``modelDescription.xml`` by the same fmpy
+    and Python (the key: their versions and the SHA-256 of the XML) in the user's cache
+    folder (:func:`cache_dir`): 0.08–0.10 s to load against 0.16–0.23 s to parse
+    CombiningGear's. A cache entry that does not load is parsed again and rewritten; without
+    a usable cache folder every call parses."""
+    import pickle
+    import zipfile
+
+    import fmpy
+
+    # The parse makes some 40 000 objects, none of them garbage: collecting meanwhile only
+    # walks them again (a tenth of the parse's time).
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        folder = cache_dir()
+        entry = None
+        if folder is not None:
+            try:
+                with zipfile.ZipFile(path) as zf:
+                    xml = zf.read("modelDescription.xml")
+            except (OSError, KeyError, zipfile.BadZipFile):
+                xml = None  # the parse says why
+            if xml is not None:
+                key = hashlib.sha256(
+                    f"fmpy {fmpy.__version__} python {sys.version_info[:2]} pickle "
+                    f"{pickle.HIGHEST_PROTOCOL}\n".encode() + xml).hexdigest()[:32]
+                entry = folder / f"description-{key}.pickle"
+                try:
+                    md = pickle.loads(entry.read_bytes())
+                    if type(md).__name__ == "ModelDescription":
+                        return md
+                except Exception:  # noqa: BLE001 - missing, partial or stale: parse again
+                    pass
+        md = read_model_description(str(path))
+        if entry is not None:
+            try:
+                atomic.write_bytes(entry, pickle.dumps(md, protocol=pickle.HIGHEST_PROTOCOL))
+                _trim_cache(folder, "description-*.pickle", CACHED_DESCRIPTIONS)
+            except Exception:  # noqa: BLE001 - a cache that cannot be written is not used
+                pass
+        return md
+    finally:
+        if collecting:
+            gc.enable()
+
+
+#: How many parsed descriptions :func:`read_description_cached` keeps (2.3 MB each for
+#: CombiningGear); the least recently written go first.
+CACHED_DESCRIPTIONS = 8
+
+
+def cache_dir() -> pathlib.Path | None:
+    """The harness's cache folder: ``$GEARSIM_CACHE``, else ``$XDG_CACHE_HOME/gearsim``, else
+    ``~/.cache/gearsim`` (created, readable by its owner only); None with
+    ``GEARSIM_CACHE=0`` (or off, no, false), when it cannot be created, or when it is not
+    the user's own (another owner, or writable by group or others: a pickle from there is
+    not loaded)."""
+    raw = os.environ.get("GEARSIM_CACHE")
+    if raw is not None and raw.strip().lower() in ("0", "off", "no", "false"):
+        return None
+    if raw and raw.strip():
+        folder = pathlib.Path(raw).expanduser()
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                                ".cache")
+        folder = pathlib.Path(base) / "gearsim"
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        st = folder.stat()
+    except OSError:
+        return None
+    if hasattr(os, "getuid") and (st.st_uid != os.getuid() or st.st_mode & 0o022):
+        return None
+    return folder
+
+
+def _trim_cache(folder: pathlib.Path, pattern: str, keep: int) -> None:
+    """Remove all but the ``keep`` most recently written files ``pattern`` of ``folder``."""
+    entries = []
+    for f in folder.glob(pattern):
+        try:
+            entries.append((f.stat().st_mtime_ns, f))
+        except OSError:
+            pass
+    for _, f in sorted(entries, reverse=True)[keep:]:
+        try:
+            f.unlink()
+        except OSError:
+            pass
 
 
 _EXTRACTED: dict[tuple[str, int, int], str] = {}
