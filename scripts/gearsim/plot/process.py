@@ -4,9 +4,8 @@ matplotlib's import is about half a second of CPU: more than computing a small p
 quarter of a 20 × 20 one. Imported in the process that computes, it also holds the GIL the
 computing threads need between their doSteps. :class:`FigureProcess` starts a second
 interpreter at once (``sys.executable`` running :func:`_serve`), which imports matplotlib and the
-plotting module on the core this process leaves idle while it starts up, reads the model
-description and checks its inputs, then, at the lowest priority (on CPU nothing else wants),
-draws a small figure to load the fonts; it then waits.
+plotting module, and draws a small figure to load the fonts, on the core this process leaves
+idle while it starts up, reads the model description and checks its inputs; it then waits.
 :meth:`FigureProcess.submit` sends it one drawing call (a module-level function and its
 arguments, pickled), which it runs while this process writes its other files;
 :meth:`FigureJob.wait` waits for it.
@@ -198,11 +197,6 @@ def _serve(modules: Sequence[str], leave: bool = False) -> int:
     try:
         for name in modules:
             importlib.import_module(name)
-        # The warm-up only on a core nothing else wants: by now the parent usually computes
-        # on every core, and the warm-up saves the final drawing less than it costs them
-        # (20 x 20 plane, 6 runs alternated: median 2.06 s against 2.21 s end to end).
-        if hasattr(os, "nice"):
-            os.nice(19)
         _warm_up()
     except Exception:  # noqa: BLE001 - the call imports what it needs and says why
         pass
