@@ -142,8 +142,8 @@ def model_description(path: str | os.PathLike):
     """fmpy's ``read_model_description`` of the FMU file ``path``, parsed and validated once
     per process (keyed by path, size and mtime, as :func:`extracted`): the command line, the
     validation step and :class:`GearFMU` share it (CombiningGear's description is 2 MB of
-    XML with 5 781 variables, 0.13–0.19 s per parse here). Callers must not change the
-    object."""
+    XML with 5 781 variables: 0.16–0.23 s to parse here, 0.08–0.10 s from the cache of
+    :func:`read_description_cached`). Callers must not change the object."""
     path = pathlib.Path(path)
     st = path.stat()
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
