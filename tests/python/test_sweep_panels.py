@@ -11,6 +11,7 @@ from __future__ import annotations
 import _thread
 import csv
 import json
+import signal
 import threading
 import time
 
@@ -71,6 +72,9 @@ def test_ctrl_c_stops_the_running_panels_after_their_current_value(tmp_path):
     start. (``interrupt_main`` reaches the main thread only when it runs Python code, as a
     Ctrl-C delivered to another thread would: the call must look in between its waits.)"""
     root = tmp_path / "fig2"
+    # Python's own SIGINT handler (an earlier test in this process may have left another,
+    # e.g. the command line's).
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.0, _thread.interrupt_main)
     timer.start()
     t0 = time.perf_counter()
@@ -80,6 +84,7 @@ def test_ctrl_c_stops_the_running_panels_after_their_current_value(tmp_path):
                              num=lambda panel: 40, threads=2)
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, before)
     elapsed = time.perf_counter() - t0
     assert elapsed < 8.0, elapsed
     started, complete = _running_panels(root)
