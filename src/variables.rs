@@ -460,11 +460,10 @@ struct Fnv1a2 {
 }
 
 impl Fnv1a2 {
+    /// FNV-1a's state is its hash so far: each text continues from it.
     fn feed(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.h1 = (self.h1 ^ u64::from(b)).wrapping_mul(FNV_PRIME);
-            self.h2 = (self.h2 ^ u64::from(b)).wrapping_mul(FNV_PRIME);
-        }
+        self.h1 = fnv1a64(bytes, self.h1);
+        self.h2 = fnv1a64(bytes, self.h2);
     }
 }
 
