@@ -108,13 +108,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print(f"{prog}: {stopped.reason or 'interrupted'}", file=sys.stderr)
             return stopped.status
-        except UsageError as e:
-            print(f"{prog}: {e}", file=sys.stderr)
-            return EXIT_USAGE
-        except OSError as e:
-            print(f"{prog}: {describe_os_error(e, checked)}", file=sys.stderr)
-            return 1
-        except Exception as e:  # noqa: BLE001 - an internal error: summary + log
+        except Exception as e:  # noqa: BLE001 - sorted below
+            if stopped.reason is not None:
+                # The stop signal's KeyboardInterrupt came back as another exception: numpy's
+                # import, interrupted, raises ImportError. The run was stopped all the same.
+                print(f"{prog}: {stopped.reason}", file=sys.stderr)
+                return stopped.status
+            if isinstance(e, UsageError):
+                print(f"{prog}: {e}", file=sys.stderr)
+                return EXIT_USAGE
+            if isinstance(e, OSError):
+                print(f"{prog}: {describe_os_error(e, checked)}", file=sys.stderr)
+                return 1
+            # An internal error: summary + log.
             print(f"{prog}: {internal_error(e, argv)}", file=sys.stderr)
             return 1
         finally:
