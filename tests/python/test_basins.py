@@ -239,12 +239,21 @@ def test_a_killed_basin_map_resumes_to_the_same_result(spur, tmp_path):
     on_disk = sorted(p.name for p in blocks_dir.glob("block_*.npz"))
     assert 1 <= len(on_disk) < total, f"kill came too late or too early: {on_disk}\n{stderr}"
     assert not (out / "basins.nc").exists()
+    # The kill may fall between a block's rename and its log line: a block can be on disk
+    # without a line, never the other way round.
+    written_before = _written(blocks_dir / "log.txt")
+    assert set(written_before) <= set(on_disk)
     done = subprocess.run(_basins_command(spur, out, "--resume"), capture_output=True,
                           text=True, timeout=180)
     assert done.returncode == 0, done.stderr
     assert "A1: P1" in done.stdout and "A2: P1" in done.stdout
     written = _written(blocks_dir / "log.txt")
-    assert len(set(written)) == len(written) == total  # none twice, none lost
+    after_resume = written[len(written_before):]
+    # None computed twice, none lost: the resumed run wrote exactly the missing blocks.
+    assert len(set(written)) == len(written)
+    assert sorted(after_resume) == sorted({f"block_{i:05d}.npz" for i in range(total)}
+                                          - set(on_disk))
+    assert len(list(blocks_dir.glob("block_*.npz"))) == total
 
     reference = run_basins(spur, X, Y, out=tmp_path / "reference", workers=0, block="1x1",
                            **FAST)
