@@ -237,6 +237,10 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     /// reference trajectory goes on untouched); switched off, the sums keep their values.
     pub fn set_lyapunov(&mut self, numerics: &mut Numerics, value: i32, running: bool) {
         let method = LyapunovMethod::from_code(value);
+        if value != numerics.lyapunov && numerics.method() == Some(LyapunovMethod::Variational) {
+            // The variational sum leaves with its tangent's length in it (as it was read).
+            settle_tangent(&mut self.z[N..], &mut self.lyapunov_sum);
+        }
         if running && value != numerics.lyapunov && method.is_some() {
             self.seed_perturbation(method, numerics.d0);
         }
@@ -245,6 +249,18 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
             self.variational = None;
         }
         numerics.lyapunov = value;
+    }
+
+    /// `lyapunov_sum` as the outputs give it, with `method` the one running: for the
+    /// variational method the sum of the renormalisations plus ln |v| of the tangent now
+    /// (its length since the last one, [`TANGENT_SQUARES`]); otherwise the sum itself.
+    pub fn lyapunov_sum_now(&self, method: Option<LyapunovMethod>) -> f64 {
+        let mut sum = self.lyapunov_sum;
+        if method == Some(LyapunovMethod::Variational) {
+            let mut v: [f64; NA] = self.z;
+            settle_tangent(&mut v[N..], &mut sum);
+        }
+        sum
     }
 
     /// A recorder output: with the recorder's outputs numbered from `base`, `columns`
@@ -457,7 +473,8 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     }
 
     /// Integrates the augmented system `sys`, renormalising the perturbation after every
-    /// accepted step and adding ln(L/L₀) to the sum.
+    /// accepted step (the variational tangent only outside [`TANGENT_SQUARES`]) and adding
+    /// ln(L/L₀) to the sum.
     fn perturbed<M: Dynamics<N, NA>, S: OdeSystem<NA>>(
         &mut self,
         model: &M,
@@ -610,9 +627,19 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     }
 }
 
+/// Bounds of the variational tangent's squared length `[-]` between which it is not
+/// renormalised after an accepted step: the tangent equation is linear, so its length
+/// changes neither its direction nor its growth, and factors of 10⁵⁰ either side of 1 keep
+/// far from the exponent range's 10³⁰⁸. Only outside them is the tangent renormalised
+/// ([`settle_tangent`]); the sum read at a communication point adds ln |v|
+/// ([`Engine::lyapunov_sum_now`]). So the renormalisations fall where the substeps put
+/// them, not where a run is cut into communication steps.
+pub(crate) const TANGENT_SQUARES: std::ops::RangeInclusive<f64> = 1e-100..=1e100;
+
 /// After an accepted piece of length `h`: renormalises the perturbation in `z[N..]` (the
 /// reference in `z[..N]`) by `method` with separation `d0`, adding ln(L/L₀) to `sum` and `h`
-/// to `time`.
+/// to `time`; the variational tangent only when its squared length leaves
+/// [`TANGENT_SQUARES`].
 #[inline]
 pub(crate) fn renormalize<const N: usize>(
     z: &mut [f64],
@@ -639,14 +666,24 @@ pub(crate) fn renormalize<const N: usize>(
             }
         }
         LyapunovMethod::Variational => {
-            let l = tail.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if l > 0.0 && l.is_finite() {
-                *sum += l.ln();
-                tail.iter_mut().for_each(|v| *v /= l);
+            let squares = tail.iter().map(|v| v * v).sum::<f64>();
+            if !TANGENT_SQUARES.contains(&squares) {
+                settle_tangent(tail, sum);
             }
         }
     }
     *time += h;
+}
+
+/// Renormalises the variational tangent `v` to unit length L = |v|, adding ln L to `sum`
+/// (nothing if L is 0 or not finite: the step's finiteness check reports that).
+#[inline]
+pub(crate) fn settle_tangent(v: &mut [f64], sum: &mut f64) {
+    let l = v.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if l > 0.0 && l.is_finite() {
+        *sum += l.ln();
+        v.iter_mut().for_each(|v| *v /= l);
+    }
 }
 
 /// Most substeps one communication step may take (about a minute of work), so that no call

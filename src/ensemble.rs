@@ -14,7 +14,9 @@
 //! is not stepped again; the others go on.
 #![forbid(unsafe_code)]
 
-use crate::engine::{renormalize, Engine, LyapunovMethod, Numerics, SAMPLE_SNAP};
+use crate::engine::{
+    renormalize, settle_tangent, Engine, LyapunovMethod, Numerics, SAMPLE_SNAP, TANGENT_SQUARES,
+};
 use crate::gear::{snapshot_finite, DIVERGENCE_LIMIT};
 use crate::model::kernel::{Coeffs, Kind, Rotation};
 use crate::model::{state, wrap_tau, Excitation, PairSystem, ReducedGear, TangentSystem, NA, NY};
@@ -688,6 +690,30 @@ fn renormalize_lanes<const W: usize, const M: usize>(
         let d = difference(i, z);
         squares = squares + d * d;
     });
+    if method == LyapunovMethod::Variational {
+        // Every lane adds its piece to its time; a lane's tangent is renormalised only
+        // outside the bounds, as the scalar code does it.
+        for ((t, &dt), &on) in times.0.iter_mut().zip(&h.0).zip(on) {
+            if on {
+                *t += dt;
+            }
+        }
+        for (k, &s) in squares.0.iter().enumerate() {
+            if !on[k] || TANGENT_SQUARES.contains(&s) {
+                continue;
+            }
+            let mut v = [0.0; NY];
+            for (i, x) in v[..p].iter_mut().enumerate() {
+                *x = z[NY + i].0[k];
+            }
+            settle_tangent(&mut v[..p], &mut sums.0[k]);
+            for (i, x) in v[..p].iter().enumerate() {
+                z[NY + i].0[k] = *x;
+            }
+        }
+        return;
+    }
+    // The two-trajectory method: every substep, back to d0 along the separation.
     let mut l = squares;
     for x in l.0.iter_mut() {
         *x = x.sqrt();
@@ -695,10 +721,7 @@ fn renormalize_lanes<const W: usize, const M: usize>(
     let apply: [bool; W] = std::array::from_fn(|k| on[k] & (l.0[k] > 0.0) & l.0[k].is_finite());
     for k in 0..W {
         if apply[k] {
-            sums.0[k] += match method {
-                LyapunovMethod::TwoTrajectory => (l.0[k] / d0).ln(),
-                LyapunovMethod::Variational => l.0[k].ln(),
-            };
+            sums.0[k] += (l.0[k] / d0).ln();
         }
         if on[k] {
             times.0[k] += h.0[k];
@@ -708,10 +731,7 @@ fn renormalize_lanes<const W: usize, const M: usize>(
         return;
     }
     // Lane by lane the scalar code's operations; the lanes not applied keep their values.
-    let scale: Lanes<W> = match method {
-        LyapunovMethod::TwoTrajectory => Lanes(std::array::from_fn(|k| d0 / l.0[k])),
-        LyapunovMethod::Variational => l,
-    };
+    let scale: Lanes<W> = Lanes(std::array::from_fn(|k| d0 / l.0[k]));
     let mut keep = [0u64; W];
     for (kept, &a) in keep.iter_mut().zip(&apply) {
         *kept = if a { 0 } else { u64::MAX };
@@ -719,10 +739,7 @@ fn renormalize_lanes<const W: usize, const M: usize>(
     // Plain lane loops (not `array::from_fn`), which map onto the unit's registers.
     each_index!(wide, 0..p, |i| {
         let (r, v) = (z[i], z[NY + i]);
-        let new = match method {
-            LyapunovMethod::TwoTrajectory => r + (v - r) * scale,
-            LyapunovMethod::Variational => v / scale,
-        };
+        let new = r + (v - r) * scale;
         let mut kept = new;
         for (((o, n), v), m) in kept.0.iter_mut().zip(new.0).zip(v.0).zip(keep) {
             *o = f64::from_bits((n.to_bits() & !m) | (v.to_bits() & m));
@@ -866,10 +883,24 @@ mod tests {
             .collect()
     }
 
-    /// Runs `steps` communication steps of `h` s for the mixed members in an ensemble on
-    /// every unit and as single engines, λ₁ switched to `later` halfway, and compares.
+    /// Runs `steps` communication steps of one mesh period for the mixed members in an
+    /// ensemble on every unit and as single engines, λ₁ switched to `later` halfway, and
+    /// compares.
     fn compare(models: &[ReducedGear], numerics: Numerics, later: i32, steps: usize) {
-        let h = TAU / (models[0].params.omega * models[0].derived.omega_n);
+        compare_steps(models, numerics, later, steps, 1.0);
+    }
+
+    /// [`compare`] with communication steps of `periods` mesh periods; returns the single
+    /// engines' λ₁ sums after the first step.
+    fn compare_steps(
+        models: &[ReducedGear],
+        numerics: Numerics,
+        later: i32,
+        steps: usize,
+        periods: f64,
+    ) -> Vec<f64> {
+        let h = periods * TAU / (models[0].params.omega * models[0].derived.omega_n);
+        let mut first = Vec::new();
         let y0: Vec<[f64; NY]> = models
             .iter()
             .map(|m| m.rest_state([0.0; 2], [0.0; 2]))
@@ -901,6 +932,9 @@ mod tests {
                 for s in &mut singles {
                     s.step(h, &num);
                 }
+                if step == 0 && first.is_empty() {
+                    first = singles.iter().map(|s| s.engine.lyapunov_sum).collect();
+                }
                 for (k, s) in singles.iter().enumerate() {
                     same(
                         s,
@@ -914,6 +948,7 @@ mod tests {
             assert_eq!(failed, 1, "{unit:?}: {failed} failed");
             assert!(ens.member(0).engine.integrator.stats.located_crossings > 0 || !num.locate);
         }
+        first
     }
 
     fn numerics(locate: bool, lyapunov: i32) -> Numerics {
@@ -977,6 +1012,24 @@ mod tests {
             ..numerics(true, 2)
         };
         compare(&mixed(Excitation::Time), n, 2, 10);
+    }
+
+    /// Without the recorder a communication step is one piece. Over 600 mesh periods a
+    /// chaotic member's variational tangent grows past 10⁵⁰ (its λ₁ sum passes
+    /// ln 10⁵⁰ ≈ 115 in the first step), so it is renormalised inside the piece, at the
+    /// bound of [`TANGENT_SQUARES`], lane by lane as the single engine does it.
+    #[test]
+    fn members_renormalise_a_long_pieces_tangent_as_single_engines_do() {
+        let n = Numerics {
+            record: false,
+            ..numerics(true, 2)
+        };
+        let first = compare_steps(&mixed(Excitation::Time), n, 2, 2, 600.0);
+        let bound = TANGENT_SQUARES.end().sqrt().ln();
+        assert!(
+            first.iter().any(|&s| s > bound),
+            "no tangent grew past the bound in one piece: {first:?}"
+        );
     }
 
     /// A member whose state overflows within a step (negative damping at a huge Eₙ) fails

@@ -190,7 +190,7 @@ model_table! {
         #[checked] Zb3 = real_output("zb3", None, Some("m"), "Bearing translation z of the gear (zb: z3 is the tooth count)"),
             snap |p| p.translations[8];
         LyapunovSum = real_output("lyapunov_sum", None, None, "Running sum of ln(L_i/L0) of the largest-Lyapunov-exponent estimate"),
-            get |s| s.engine.lyapunov_sum;
+            get |s| s.engine.lyapunov_sum_now(s.numerics.method());
         LyapunovTime = real_output("lyapunov_time", None, None, "Dimensionless time tau covered by lyapunov_sum; lambda1 = d(sum)/d(time) per unit tau"),
             get |s| s.engine.lyapunov_time;
         PoincareCount = int_output("poincare_count", "Poincare samples taken in the last doStep (the last 128 of them are in the poincare_* outputs, oldest first)"),

@@ -59,7 +59,7 @@ model_table! {
         Phase = real_output("phase", None, Some("rad"), "Mesh phase Omega tau, in [0, 2 pi)"),
             get |s| crate::model::wrap_tau(s.engine.z[2]);
         LyapunovSum = real_output("lyapunov_sum", None, None, "Running sum of ln(L_i/L0) of the largest-Lyapunov-exponent estimate"),
-            get |s| s.engine.lyapunov_sum;
+            get |s| s.engine.lyapunov_sum_now(s.numerics.method());
         LyapunovTime = real_output("lyapunov_time", None, None, "Dimensionless time covered by lyapunov_sum"),
             get |s| s.engine.lyapunov_time;
         PoincareCount = int_output("poincare_count", "Poincare samples taken in the last doStep (the last 128 of them are in the poincare_* outputs)"),

@@ -332,3 +332,42 @@ fn switching_the_exponent_on_mid_run_keeps_the_trajectory_and_the_estimate() {
         assert_eq!(read(&switched), (s2, t2));
     }
 }
+
+/// The variational tangent is renormalised only when its length leaves 10^±50, and the sum
+/// read at a communication point adds ln |v|; so, as with a renormalisation after every
+/// substep, the sums do not depend on how a run is cut into communication steps: one step
+/// per mesh period, sixteen (a drivetrain's coupling) and one step of the whole run give the
+/// same bits, on the chaotic set, where the tangent passes 10⁵⁰ (ln 10⁵⁰ ≈ 115) in the run.
+#[test]
+fn variational_sums_do_not_depend_on_the_communication_steps() {
+    let periods = 2500usize;
+    let run = |per_period: usize, whole: bool| {
+        let mut s = GearSlave::new();
+        s.set_real(GearVar::Omega as u32, 0.76);
+        s.set_real(GearVar::En as u32, 1.2);
+        s.set_real(GearVar::Xi as u32, 0.01);
+        s.set_real(GearVar::XiB as u32, 0.01);
+        s.set_integer(GearVar::Lyapunov as u32, VARIATIONAL);
+        s.initialize().unwrap();
+        let period = s.get_real(GearVar::MeshPeriod as u32);
+        if whole {
+            s.do_step(period * periods as f64).unwrap();
+        } else {
+            for _ in 0..periods * per_period {
+                s.do_step(period / per_period as f64).unwrap();
+            }
+        }
+        let sum = s.get_real(GearVar::LyapunovSum as u32);
+        let time = s.get_real(GearVar::LyapunovTime as u32);
+        (s.state(), sum.to_bits(), time, sum)
+    };
+    let one = run(1, false);
+    assert!(one.3 > 1e50f64.ln(), "the tangent grew by e^{} only", one.3);
+    let sixteen = run(16, false);
+    assert_eq!(one.0, sixteen.0, "reference state");
+    assert_eq!(one.1, sixteen.1, "lyapunov_sum: {} vs {}", one.3, sixteen.3);
+    let whole = run(1, true);
+    assert_eq!(one.0, whole.0, "reference state");
+    assert_eq!(one.1, whole.1, "lyapunov_sum: {} vs {}", one.3, whole.3);
+    eprintln!("lambda1 = {:.5} over {periods} periods", one.3 / one.2);
+}

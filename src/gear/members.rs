@@ -290,7 +290,9 @@ impl GearSlave {
     pub(super) fn member_real(&self, v: MemberVar) -> f64 {
         match v {
             MemberVar::Value(k, j) => self.member_value[k][j],
-            MemberVar::LyapunovSum(k) => self.member_engine(k).map_or(0.0, |(e, _)| e.lyapunov_sum),
+            MemberVar::LyapunovSum(k) => self
+                .member_engine(k)
+                .map_or(0.0, |(e, _)| e.lyapunov_sum_now(self.numerics.method())),
             MemberVar::LyapunovTime(k) => {
                 self.member_engine(k).map_or(0.0, |(e, _)| e.lyapunov_time)
             }

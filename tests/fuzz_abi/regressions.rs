@@ -59,8 +59,15 @@ fn regression_forged_non_finite_lyapunov_sums_are_refused() {
     assert_eq!(f.exit_init(), OK);
     f.steps(3, PERIOD);
     let good = f.state_bytes();
+    // The state holds the sum of the renormalisations, the output adds ln |v| of the
+    // tangent to it; the sum is the field just before the time.
+    let time_at = find_f64(&good, f.real(V::LyapunovTime));
     for v in [V::LyapunovSum, V::LyapunovTime] {
-        let at = find_f64(&good, f.real(v));
+        let at = if v == V::LyapunovSum {
+            time_at - 8
+        } else {
+            time_at
+        };
         for bad in [f64::NAN, f64::INFINITY, -1.0] {
             if v == V::LyapunovSum && bad == -1.0 {
                 continue; // a negative sum is a stable orbit, not a forgery

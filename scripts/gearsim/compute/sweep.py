@@ -382,7 +382,8 @@ def lyapunov(
 
     ``method``: 1 — two trajectories separated by d0 (the FMU's ``lyapunov_d0``, default 10⁻⁴),
     renormalised back to d0 along their separation after every substep (Benettin et al.);
-    2 — the variational (tangent-linear) equations, renormalised likewise; exact for our
+    2 — the variational (tangent-linear) equations (the tangent renormalised when its length
+    leaves 10^±50, the same number as renormalised every substep); exact for our
     continuous piecewise-linear vector fields (no saltation term is needed).
 
     Mathematics: λ₁ = lim (1/t) ln(‖δX(t)‖/‖δX(0)‖), estimated as
