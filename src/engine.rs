@@ -237,7 +237,10 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     /// reference trajectory goes on untouched); switched off, the sums keep their values.
     pub fn set_lyapunov(&mut self, numerics: &mut Numerics, value: i32, running: bool) {
         let method = LyapunovMethod::from_code(value);
-        if value != numerics.lyapunov && numerics.method() == Some(LyapunovMethod::Variational) {
+        if running
+            && value != numerics.lyapunov
+            && numerics.method() == Some(LyapunovMethod::Variational)
+        {
             // The variational sum leaves with its tangent's length in it (as it was read).
             settle_tangent(&mut self.z[N..], &mut self.lyapunov_sum);
         }
