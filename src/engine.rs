@@ -258,12 +258,10 @@ impl<const N: usize, const NA: usize> Engine<N, NA> {
     /// variational method the sum of the renormalisations plus ln |v| of the tangent now
     /// (its length since the last one, [`TANGENT_SQUARES`]); otherwise the sum itself.
     pub fn lyapunov_sum_now(&self, method: Option<LyapunovMethod>) -> f64 {
-        let mut sum = self.lyapunov_sum;
-        if method == Some(LyapunovMethod::Variational) {
-            let mut v: [f64; NA] = self.z;
-            settle_tangent(&mut v[N..], &mut sum);
+        match (method, tangent_length(&self.z[N..])) {
+            (Some(LyapunovMethod::Variational), Some(l)) => self.lyapunov_sum + l.ln(),
+            _ => self.lyapunov_sum,
         }
-        sum
     }
 
     /// A recorder output: with the recorder's outputs numbered from `base`, `columns`
@@ -678,12 +676,18 @@ pub(crate) fn renormalize<const N: usize>(
     *time += h;
 }
 
+/// The length L = |v| of the variational tangent `v`, if it is positive and finite.
+#[inline]
+fn tangent_length(v: &[f64]) -> Option<f64> {
+    let l = v.iter().map(|v| v * v).sum::<f64>().sqrt();
+    (l > 0.0 && l.is_finite()).then_some(l)
+}
+
 /// Renormalises the variational tangent `v` to unit length L = |v|, adding ln L to `sum`
 /// (nothing if L is 0 or not finite: the step's finiteness check reports that).
 #[inline]
 pub(crate) fn settle_tangent(v: &mut [f64], sum: &mut f64) {
-    let l = v.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if l > 0.0 && l.is_finite() {
+    if let Some(l) = tangent_length(v) {
         *sum += l.ln();
         v.iter_mut().for_each(|v| *v /= l);
     }
