@@ -16,7 +16,10 @@ runs (``gear plane`` loads dask only when it uses a cluster, matplotlib only for
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import sys
+import threading
 from typing import Sequence
 
 from ..settings import UsageError
@@ -24,7 +27,7 @@ from ..validate import EXIT_USAGE, add_size_option, check_command
 from . import basins, continue_, couple, curves, orbit, paper, plane, report, sweep
 from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "console", "build_parser"]
 
 #: The commands that write an ``--out`` folder: each run holds the folder's lock
 #: (:mod:`gearsim.outlock`), so a second run into it refuses at once.
@@ -58,6 +61,34 @@ def build_parser() -> argparse.ArgumentParser:
     continue_.register(sub)
     curves.register(sub)
     return ap
+
+
+def console() -> None:
+    """The ``gear`` program (``scripts/pyproject.toml``): :func:`main` on the command line,
+    then the end of the process.
+
+    Before any numerical library loads, OpenBLAS is asked for one thread
+    (``OPENBLAS_NUM_THREADS=1`` unless the environment sets it): the harness's linear algebra is
+    on matrices of at most 25 × 25 and its parallelism is its own (a thread per core, dask
+    workers), and an OpenBLAS thread per core otherwise spins after each small product, in this
+    process, the figure's helper and every worker. When :func:`main` has returned and no other
+    non-daemon thread runs, the process ends with :func:`os._exit` after the ``atexit``
+    handlers and a flush of the standard streams: every file is written and closed by then,
+    and tearing down an interpreter with numpy, fmpy and netCDF4 loaded (a last garbage
+    collection of everything, HDF5's own exit) takes 0.1–0.2 s of a run that took 2."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    code = main()
+    others = [t for t in threading.enumerate()
+              if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    if others:
+        sys.exit(code)  # they are waited for as at any exit
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

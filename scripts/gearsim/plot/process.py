@@ -189,8 +189,12 @@ def _serve(modules: Sequence[str], leave: bool = False) -> int:
     process at once (``os._exit``, its output flushed and its figure written and closed):
     tearing down an interpreter with matplotlib loaded takes a tenth of a second, which the
     parent, waiting for it to exit, would spend idle."""
+    import gc
     import signal
 
+    # One call, then the end: the cyclic collector would only walk matplotlib's import again
+    # and again (some 0.05 s of the helper's CPU, taken from the computing process's cores).
+    gc.disable()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # its parent decides when it stops
     answers = sys.stdout.buffer
     sys.stdout = sys.stderr  # whatever the call prints does not mix with the answer
