@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import pathlib
-import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -399,10 +398,9 @@ def run_derived_rows(fmu, x: tuple, y: tuple, *, settings: dict, derived: dict,
     edges = ya.edges
     t0 = time.perf_counter()
     rows = []
-    from tqdm import tqdm
+    from .progress import Progress
 
-    bar = tqdm(total=xa.n * ya.n, unit="cell", desc="plane (rows)", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True)
+    bar = Progress(xa.n * ya.n, desc="plane (rows)", unit="cell", enabled=progress)
     # Threads: no cluster to start and no block travels through pickles. Fig. 7's T₁ plane
     # at the paper's resolution, estimated from 5 rows and 1 (as `./scripts/bench
     # --paper-full` does), alternated twice: 9.5–10.2 min on threads, 12.6–13.1 on the

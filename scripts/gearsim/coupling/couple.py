@@ -201,11 +201,9 @@ def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
             writer.writerow(COLUMNS)
         bar = None
         if progress:
-            from tqdm import tqdm
+            from ..progress import Progress
 
-            bar = tqdm(total=stop, unit="s", desc="couple", dynamic_ncols=True,
-                       bar_format="{l_bar}{bar}| {n:.4f}/{total:.4f} s [{elapsed}<{remaining}]"
-                                  " {postfix}")
+            bar = Progress(stop, desc="couple", unit="s", decimals=4)
         try:
             rows.append(_row(m, 0.0))
             if writer:
@@ -231,10 +229,10 @@ def run(ssp: str | os.PathLike, out: str | os.PathLike | None = None, *,
                     if len(rows) % 2000 == 0:
                         fh.file.flush()
                 if bar is not None and (m.time - last_shown > stop / 500 or m.time >= stop):
+                    bar.set_note(f"Ω = {m.values[('gear', 'mesh_frequency')]:.0f} rad/s, "
+                                 f"{m.steps} steps, {m.rejected} rejected")
                     bar.update(m.time - last_shown)
                     last_shown = m.time
-                    bar.set_postfix_str(f"Ω = {m.values[('gear', 'mesh_frequency')]:.0f} rad/s, "
-                                        f"{m.steps} steps, {m.rejected} rejected")
         except BaseException:
             if isinstance(rows, _Spool):
                 rows.discard()

@@ -55,7 +55,7 @@ __all__ = ["run_plane", "write_outputs"]
 
 
 class _Progress:
-    """Cells done, rate and time left on stderr (tqdm)."""
+    """Cells done, rate and time left on stderr (:class:`gearsim.progress.Progress`)."""
 
     def __init__(self, total: int, done: int, enabled: bool, desc: str = "plane",
                  results: Mapping[int, Any] | None = None) -> None:
@@ -63,14 +63,11 @@ class _Progress:
         #: The finished blocks (``--stability``: their unstable and failed cells are counted
         #: in the bar).
         self.results = results
-        if not enabled:  # nothing shown: tqdm is not even imported
+        if not enabled:
             return
-        from tqdm import tqdm
+        from ..progress import Progress
 
-        self.bar = tqdm(total=total, initial=done, unit="cell", desc=desc, file=sys.stderr,
-                        disable=not enabled, dynamic_ncols=True, smoothing=0.1,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} cells "
-                                   "[{elapsed}<{remaining}, {rate_fmt}{postfix}]")
+        self.bar = Progress(total, initial=done, desc=desc, unit="cell")
 
     def update(self, n: int) -> None:
         if self.bar is None:
@@ -84,8 +81,8 @@ class _Progress:
                 if stab is not None:
                     for name in counts:
                         counts[name] += int((stab == STABILITY_CODE[name]).sum())
-            self.bar.set_postfix_str(f"P unstable {counts['unstable']}, Newton failed "
-                                     f"{counts['newton_failed']}", refresh=False)
+            self.bar.set_note(f"P unstable {counts['unstable']}, Newton failed "
+                              f"{counts['newton_failed']}")
         self.bar.update(n)
 
     def close(self) -> None:
