@@ -13,6 +13,7 @@ imported when a cluster is used, not before.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import pathlib
 import sys
@@ -361,6 +362,25 @@ def run_blocks(spec: PlaneSpec, pending: list[Block], store: BlockStore,
                            session)
 
 
+class _SyncCancelRace(logging.Filter):
+    """Drops one log record of distributed's: a Ctrl-C that reaches the main thread in
+    ``fut.result()`` before the client's event loop has started the call makes
+    ``distributed.utils.sync`` schedule its ``cancel``, which then fails with a NameError (the
+    future it would cancel was never made) and is logged by tornado with its traceback. There
+    was nothing to cancel; the run stops as after any Ctrl-C. Other records pass."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if not isinstance(exc, NameError):
+            return True
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        code = tb.tb_frame.f_code if tb is not None else None
+        return not (code is not None and code.co_name == "cancel"
+                    and pathlib.PurePath(code.co_filename).match("distributed/utils.py"))
+
+
 def _run_blocks(spec, pending, store, results, bar, workers, scheduler, path, session):
     from distributed import Client, as_completed
 
@@ -377,6 +397,9 @@ def _run_blocks(spec, pending, store, results, bar, workers, scheduler, path, se
     token = spec.digest()
     by_key = {}
     futures = []
+    race = _SyncCancelRace()
+    tornado_log = logging.getLogger("tornado.application")
+    tornado_log.addFilter(race)
     try:
         task = compute_block
         if getattr(spec, "stability", False):  # the block and its periodic cells' orbits
@@ -415,4 +438,5 @@ def _run_blocks(spec, pending, store, results, bar, workers, scheduler, path, se
                 cluster.close(timeout=CLOSE_S)
             # The FMUs extracted by workers that were stopped before their exit handlers ran.
             remove_stale_extracted()
+        tornado_log.removeFilter(race)
     return startup

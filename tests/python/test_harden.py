@@ -758,6 +758,32 @@ def test_ctrl_c_stops_a_plane_on_a_local_cluster_without_worker_tracebacks(tmp_p
     assert not list(tmp.glob("gearsim-fmu-*")), list(tmp.iterdir())
 
 
+def test_only_distributeds_sync_cancel_race_is_kept_out_of_the_log():
+    import logging
+    import sys
+
+    from gearsim.distribute import _SyncCancelRace
+
+    def record_of(filename: str, name: str) -> logging.LogRecord:
+        ns: dict = {}
+        exec(compile(f"def {name}():\n    return future  # noqa: F821\n", filename, "exec"),
+             ns)
+        try:
+            ns[name]()
+        except NameError:
+            info = sys.exc_info()
+        return logging.LogRecord("tornado.application", logging.ERROR, __file__, 1,
+                                 "Exception in callback %r", ("cb",), info)
+
+    race = _SyncCancelRace()
+    lib = "/venv/lib/python3.11/site-packages/distributed/utils.py"
+    assert not race.filter(record_of(lib, "cancel"))
+    assert race.filter(record_of(lib, "other"))  # another function's NameError is shown
+    assert race.filter(record_of("/elsewhere/utils.py", "cancel"))
+    assert race.filter(logging.LogRecord("tornado.application", logging.ERROR, __file__, 1,
+                                         "no exception", (), None))
+
+
 def test_a_failed_block_task_names_its_cause_on_one_line():
     pytest.importorskip("distributed")
     from types import SimpleNamespace
