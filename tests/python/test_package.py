@@ -25,7 +25,7 @@ PACKAGE = REPO_ROOT / "scripts" / "gearsim"
 #: The layers, lowest first: a module may import its own layer and the layers before it.
 LAYERS = (
     ("gearsim.paths", "gearsim.settings", "gearsim.atomic", "gearsim.outlock", "gearsim.fmilog",
-     "gearsim.fmu", "gearsim.validate"),
+     "gearsim.progress", "gearsim.fmu", "gearsim.validate"),
     ("gearsim.compute",),
     ("gearsim.orbits",),
     ("gearsim.store",),

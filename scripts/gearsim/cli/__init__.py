@@ -75,7 +75,7 @@ def console() -> None:
     non-daemon thread runs, the process ends with :func:`os._exit` after the ``atexit``
     handlers and a flush of the standard streams: every file is written and closed by then,
     and tearing down an interpreter with numpy, fmpy and netCDF4 loaded (a last garbage
-    collection of everything, HDF5's own exit) takes 0.1–0.2 s of a run that took 2."""
+    collection of everything, HDF5's own exit) took 0.13–0.25 s of a 2-second plane."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     code = main()
     others = [t for t in threading.enumerate()
