@@ -690,14 +690,14 @@ fn renormalize_lanes<const W: usize, const M: usize>(
         let d = difference(i, z);
         squares = squares + d * d;
     });
-    if method == LyapunovMethod::Variational {
-        // Every lane adds its piece to its time; a lane's tangent is renormalised only
-        // outside the bounds, as the scalar code does it.
-        for ((t, &dt), &on) in times.0.iter_mut().zip(&h.0).zip(on) {
-            if on {
-                *t += dt;
-            }
+    // Every lane observed adds its piece to its time, whatever the method.
+    for ((t, &dt), &on) in times.0.iter_mut().zip(&h.0).zip(on) {
+        if on {
+            *t += dt;
         }
+    }
+    if method == LyapunovMethod::Variational {
+        // A lane's tangent is renormalised only outside the bounds, as the scalar code does it.
         for (k, &s) in squares.0.iter().enumerate() {
             if !on[k] || TANGENT_SQUARES.contains(&s) {
                 continue;
@@ -719,12 +719,9 @@ fn renormalize_lanes<const W: usize, const M: usize>(
         *x = x.sqrt();
     }
     let apply: [bool; W] = std::array::from_fn(|k| on[k] & (l.0[k] > 0.0) & l.0[k].is_finite());
-    for k in 0..W {
-        if apply[k] {
-            sums.0[k] += (l.0[k] / d0).ln();
-        }
-        if on[k] {
-            times.0[k] += h.0[k];
+    for ((sum, &a), &l) in sums.0.iter_mut().zip(&apply).zip(&l.0) {
+        if a {
+            *sum += (l / d0).ln();
         }
     }
     if !apply.iter().any(|&a| a) {
