@@ -18,7 +18,7 @@ use crate::engine::{
     renormalize, settle_tangent, Engine, LyapunovMethod, Numerics, SAMPLE_SNAP, TANGENT_SQUARES,
 };
 use crate::gear::{snapshot_finite, DIVERGENCE_LIMIT};
-use crate::model::kernel::{Coeffs, Kind, Rotation};
+use crate::model::kernel::{Coeffs, Kind, Rotation, Stages};
 use crate::model::{state, wrap_tau, Excitation, PairSystem, ReducedGear, TangentSystem, NA, NY};
 use crate::simd::Unit;
 use crate::slave::SlaveError;
@@ -493,6 +493,7 @@ fn run_group<const W: usize, const M: usize, S, K>(
     let (mut z, mut y1) = (&mut za, &mut zb);
     let mut f0 = [zero; M];
     let mut rot = Rotation::<Lanes<W>>::none();
+    let mut stages = Stages::<Lanes<W>, M>::new();
     let mut hs = zero;
     let mut slopes = [zero; 2];
     let locate = numerics.locate;
@@ -559,7 +560,18 @@ fn run_group<const W: usize, const M: usize, S, K>(
         let mut crossed = [0u64; W];
         for _ in 0..batch {
             let kind = kind(locate.then_some(slopes));
-            crate::simd::substep(unit, &coeffs, kind, &mut rot, z, &mut f0, true, hs, y1);
+            crate::simd::substep_with(
+                unit,
+                &coeffs,
+                kind,
+                &mut rot,
+                z,
+                &mut f0,
+                true,
+                hs,
+                y1,
+                &mut stages,
+            );
             // Which members cross a backlash boundary: they are located on their own.
             let crossing = if locate {
                 crossing_lanes(&b, z, y1, &active)

@@ -14,7 +14,7 @@
 //! features the CPU lacks is undefined behaviour, so each call is guarded by the run-time
 //! detection of exactly the features the function enables.
 
-use crate::model::kernel::{self, Coeffs, Kind, Rotation};
+use crate::model::kernel::{self, Coeffs, Kind, Rotation, Stages};
 use crate::solver::Lane;
 
 /// A vector unit.
@@ -115,7 +115,8 @@ fn job_avx2<J: Job>(job: J) {
     job.run();
 }
 
-/// [`kernel::substep`] on `unit` (the baseline code if the CPU lacks it).
+/// [`kernel::substep`] on `unit` (the baseline code if the CPU lacks it), with stages of its
+/// own ([`substep_with`] for a caller that keeps them).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn substep<L: Lane, const M: usize>(
@@ -129,10 +130,28 @@ pub fn substep<L: Lane, const M: usize>(
     h: L,
     out: &mut [L; M],
 ) {
+    substep_with(unit, c, kind, rot, y, f0, fresh, h, out, &mut Stages::new());
+}
+
+/// [`substep`] in the caller's `stages` (nothing initialised per substep).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn substep_with<L: Lane, const M: usize>(
+    unit: Unit,
+    c: &Coeffs<L>,
+    kind: Kind<L>,
+    rot: &mut Rotation<L>,
+    y: &[L; M],
+    f0: &mut [L; M],
+    fresh: bool,
+    h: L,
+    out: &mut [L; M],
+    stages: &mut Stages<L, M>,
+) {
     if fresh {
-        on::<L, M, true>(unit, c, kind, rot, y, f0, h, out);
+        on::<L, M, true>(unit, c, kind, rot, y, f0, h, out, stages);
     } else {
-        on::<L, M, false>(unit, c, kind, rot, y, f0, h, out);
+        on::<L, M, false>(unit, c, kind, rot, y, f0, h, out, stages);
     }
 }
 
@@ -147,23 +166,24 @@ fn on<L: Lane, const M: usize, const FRESH: bool>(
     f0: &mut [L; M],
     h: L,
     out: &mut [L; M],
+    stages: &mut Stages<L, M>,
 ) {
     #[cfg(target_arch = "x86_64")]
     match unit {
         Unit::Avx512 if unit.available() => {
             // SAFETY: the CPU has avx512f, avx512dq and avx512vl (checked just above), the
             // only features `substep_avx512` is compiled for beyond the baseline.
-            return unsafe { substep_avx512::<L, M, FRESH>(c, kind, rot, y, f0, h, out) };
+            return unsafe { substep_avx512::<L, M, FRESH>(c, kind, rot, y, f0, h, out, stages) };
         }
         Unit::Avx2 if unit.available() => {
             // SAFETY: the CPU has avx2 (checked just above), the only feature
             // `substep_avx2` is compiled for beyond the baseline.
-            return unsafe { substep_avx2::<L, M, FRESH>(c, kind, rot, y, f0, h, out) };
+            return unsafe { substep_avx2::<L, M, FRESH>(c, kind, rot, y, f0, h, out, stages) };
         }
         _ => {}
     }
     let _ = unit;
-    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, false);
+    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, stages, false);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -177,9 +197,10 @@ fn substep_avx512<L: Lane, const M: usize, const FRESH: bool>(
     f0: &mut [L; M],
     h: L,
     out: &mut [L; M],
+    stages: &mut Stages<L, M>,
 ) {
     // Eight lanes fill a register here: the stage sums unrolled (`kernel::substep`).
-    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, L::WIDTH > 4);
+    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, stages, L::WIDTH > 4);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -193,6 +214,7 @@ fn substep_avx2<L: Lane, const M: usize, const FRESH: bool>(
     f0: &mut [L; M],
     h: L,
     out: &mut [L; M],
+    stages: &mut Stages<L, M>,
 ) {
-    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, false);
+    kernel::substep::<L, M, FRESH>(c, kind, rot, y, f0, h, out, stages, false);
 }

@@ -328,6 +328,35 @@ pub fn field<L: Lane, const M: usize>(
     }
 }
 
+/// The stage derivatives k₂, k₃ and k₄ of a substep, kept by the caller from one substep to
+/// the next: a substep writes every element before it reads it, so nothing is initialised per
+/// substep (three zeroed arrays of 47 states in four lanes were 4.5 kB of `memset` per
+/// substep, 7 % of a variational plane's computing threads on a 2 GHz Zen core).
+#[derive(Debug, Clone, Copy)]
+pub struct Stages<L, const M: usize> {
+    k2: [L; M],
+    k3: [L; M],
+    k4: [L; M],
+}
+
+impl<L: Lane, const M: usize> Stages<L, M> {
+    /// Zeroed stages (their values are never read before a substep writes them).
+    pub fn new() -> Self {
+        let zero = L::splat(0.0);
+        Self {
+            k2: [zero; M],
+            k3: [zero; M],
+            k4: [zero; M],
+        }
+    }
+}
+
+impl<L: Lane, const M: usize> Default for Stages<L, M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// The mesh phases at the state `y`.
 #[inline(always)]
 pub fn phases_at<L: Lane, const M: usize>(c: &Coeffs<L>, y: &[L; M]) -> Phases<L> {
@@ -339,7 +368,8 @@ pub fn phases_at<L: Lane, const M: usize>(c: &Coeffs<L>, y: &[L; M]) -> Phases<L
 /// for `h` (recomputed here if it was made for another step size). `unroll`: the stage sums
 /// as straight-line code (`each_index!` of `solver::lanes`; for more than four lanes on a unit
 /// that holds them in its registers, where it is a constant: only there the compiler spends
-/// the time on the long unrolled code).
+/// the time on the long unrolled code). `stages` holds k₂ … k₄ and `out` the stage states
+/// while the substep runs.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
@@ -350,6 +380,7 @@ pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
     f0: &mut [L; M],
     h: L,
     out: &mut [L; M],
+    stages: &mut Stages<L, M>,
     unroll: bool,
 ) {
     let t = &GILL;
@@ -380,11 +411,9 @@ pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
             rotate(ph0, rot, j)
         }
     }
-    let zero = L::splat(0.0);
-    let mut stage = [zero; M];
-    let mut k2 = [zero; M];
-    let mut k3 = [zero; M];
-    let mut k4 = [zero; M];
+    let Stages { k2, k3, k4 } = stages;
+    // The stage states go into `out`, which the last sum then overwrites.
+    let stage = out;
     // The tableau's weights times h, once per substep.
     let (h10, h20, h21, h31, h32) = (
         h * a(t.a[1][0]),
@@ -396,13 +425,14 @@ pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
     // Written out: `[0, 1, 2, 3].map(..)` stays a call for eight lanes.
     let hb = [h * a(t.b[0]), h * a(t.b[1]), h * a(t.b[2]), h * a(t.b[3])];
     each_index!(unroll, 0..M, |i| stage[i] = y[i] + h10 * f0[i]);
-    field(c, kind, &stage, &at(c, &ph0, rot, 0, &stage), &mut k2);
+    field(c, kind, stage, &at(c, &ph0, rot, 0, stage), k2);
     each_index!(unroll, 0..M, |i| stage[i] =
         y[i] + (h20 * f0[i] + h21 * k2[i]));
-    field(c, kind, &stage, &at(c, &ph0, rot, 0, &stage), &mut k3);
+    field(c, kind, stage, &at(c, &ph0, rot, 0, stage), k3);
     each_index!(unroll, 0..M, |i| stage[i] =
         y[i] + (h31 * k2[i] + h32 * k3[i]));
-    field(c, kind, &stage, &at(c, &ph0, rot, 1, &stage), &mut k4);
+    field(c, kind, stage, &at(c, &ph0, rot, 1, stage), k4);
+    let out = stage;
     each_index!(unroll, 0..M, |i| out[i] = y[i]
         + (hb[0] * f0[i] + hb[1] * k2[i] + hb[2] * k3[i] + hb[3] * k4[i]));
 }
