@@ -78,8 +78,9 @@ pub struct ReducedGear {
     pub(super) two_xi_b_omega: [f64; 9],
     /// Ωᵢ² per translation.
     pub(super) omega_sq: [f64; 9],
-    /// k_m1/(mᵢ ωₙ²) per translation.
-    pub(super) gain: [f64; 9],
+    /// k_m1 uⱼ/(mᵢ ωₙ²) per translation: the gain k_m1/(mᵢ ωₙ²) times each projection, so
+    /// that the accelerations make one product per mesh force (the fused substep's too).
+    pub(super) gain_u: [[f64; 9]; 2],
     /// ψ₁ = ψ₂: both meshes share one sine.
     pub(super) same_phase: bool,
     /// k_mₖ/k_m1.
@@ -165,7 +166,7 @@ impl ReducedGear {
             u,
             two_xi_b_omega,
             omega_sq,
-            gain,
+            gain_u: u.map(|uj| std::array::from_fn(|k| gain[k] * uj[k])),
             same_phase: params.psi[0] == params.psi[1],
             stiffness_ratio: [1.0, params.km[1] / params.km[0]],
             damping: [
@@ -249,15 +250,15 @@ impl ReducedGear {
     pub(super) fn accelerations(&self, y: &[f64; NX], p: [f64; 2], forcing: [f64; 2]) -> [f64; NQ] {
         let mut acc = [0.0; NQ];
         // Pinion 1 carries only mesh 1-3, pinion 2 only mesh 2-3, the gear both.
+        // The gain times the mesh forces' share of translation k.
         let load = |k: usize| match k {
-            0..=2 => self.u[0][k] * p[0],
-            3..=5 => self.u[1][k] * p[1],
-            _ => self.u[0][k] * p[0] + self.u[1][k] * p[1],
+            0..=2 => self.gain_u[0][k] * p[0],
+            3..=5 => self.gain_u[1][k] * p[1],
+            _ => self.gain_u[0][k] * p[0] + self.gain_u[1][k] * p[1],
         };
         for k in 0..9 {
-            acc[k] = -self.two_xi_b_omega[k] * y[X_RATE + k]
-                - self.omega_sq[k] * y[X + k]
-                - self.gain[k] * load(k);
+            acc[k] =
+                -self.two_xi_b_omega[k] * y[X_RATE + k] - self.omega_sq[k] * y[X + k] - load(k);
         }
         let mut dot = [0.0; 2];
         for n in 0..6 {

@@ -48,8 +48,10 @@ pub struct Coeffs<L> {
     /// −2 ξ_b ω of each coordinate (negated once here).
     pub(crate) neg_two_xi_b_omega: [L; 9],
     pub(crate) omega_sq: [L; 9],
-    pub(crate) gain: [L; 9],
     pub(crate) u: [[L; 9]; 2],
+    /// gainₖ uⱼₖ: the mesh forces' coefficients in the accelerations, one product
+    /// per substep saved on each coordinate.
+    pub(crate) gain_u: [[L; 9]; 2],
     pub(crate) direct: [L; 2],
     pub(crate) cross: L,
 }
@@ -77,8 +79,8 @@ impl Coeffs<f64> {
             s_hat: g.s_hat,
             neg_two_xi_b_omega: g.two_xi_b_omega.map(|v| -v),
             omega_sq: g.omega_sq,
-            gain: g.gain,
             u: g.u,
+            gain_u: g.gain_u,
             direct: g.direct,
             cross: g.cross,
         }
@@ -113,10 +115,14 @@ impl<L: Lane> Coeffs<L> {
             s_hat,
             neg_two_xi_b_omega,
             omega_sq,
-            gain,
             direct
         );
         for (du, su) in self.u.iter_mut().zip(c.u) {
+            for (d, s) in du.iter_mut().zip(su) {
+                d.set(k, s);
+            }
+        }
+        for (du, su) in self.gain_u.iter_mut().zip(c.gain_u) {
             for (d, s) in du.iter_mut().zip(su) {
                 d.set(k, s);
             }
@@ -146,8 +152,8 @@ impl<L: Lane> Coeffs<L> {
             s_hat: a2(c.s_hat),
             neg_two_xi_b_omega: a9(c.neg_two_xi_b_omega),
             omega_sq: a9(c.omega_sq),
-            gain: a9(c.gain),
             u: c.u.map(a9),
+            gain_u: c.gain_u.map(a9),
             direct: a2(c.direct),
             cross: s(c.cross),
         }
@@ -217,22 +223,29 @@ fn rotate<L: Lane>(p: &Phases<L>, r: &Rotation<L>, j: usize) -> Phases<L> {
 }
 
 /// The 22 derivatives of the oscillator `q`: the rates (copied) and the accelerations of
-/// the 11 coordinates (as `ReducedGear::accelerations`). The copies are interleaved with
-/// the accelerations rather than one block copy, which the compiler makes a call to
-/// `memcpy` (and a spill of every vector register around it).
+/// the 11 coordinates (as `ReducedGear::accelerations`, with the gains times the projections made
+/// once per model: nine products fewer per evaluation). The
+/// copies are interleaved with the accelerations in straight-line code, not a loop: the
+/// compiler may turn a loop's copies (or a block copy) into a call to `memcpy`, with a spill
+/// of every vector register around it (on four AVX2 lanes, in some builds, 10 % of a
+/// substep's instructions).
 #[inline(always)]
 fn derivatives<L: Lane>(c: &Coeffs<L>, q: &[L], p: [L; 2], forcing: [L; 2], dq: &mut [L]) {
     let (rates, acc) = dq[..NX].split_at_mut(NQ);
-    for k in 0..9 {
-        rates[k] = q[X_RATE + k];
-        let load = match k {
-            0..=2 => c.u[0][k] * p[0],
-            3..=5 => c.u[1][k] * p[1],
-            _ => c.u[0][k] * p[0] + c.u[1][k] * p[1],
-        };
-        acc[k] =
-            c.neg_two_xi_b_omega[k] * q[X_RATE + k] - c.omega_sq[k] * q[X + k] - c.gain[k] * load;
+    macro_rules! coordinate {
+        ($($k:literal)*) => { $( {
+            let k: usize = $k;
+            rates[k] = q[X_RATE + k];
+            // gainₖ times the mesh forces' share of coordinate k.
+            let load = match k {
+                0..=2 => c.gain_u[0][k] * p[0],
+                3..=5 => c.gain_u[1][k] * p[1],
+                _ => c.gain_u[0][k] * p[0] + c.gain_u[1][k] * p[1],
+            };
+            acc[k] = c.neg_two_xi_b_omega[k] * q[X_RATE + k] - c.omega_sq[k] * q[X + k] - load;
+        } )* };
     }
+    coordinate!(0 1 2 3 4 5 6 7 8);
     rates[9] = q[X_RATE + 9];
     rates[10] = q[X_RATE + 10];
     let mut dot = [L::splat(0.0); 2];
@@ -423,7 +436,9 @@ pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
         h * a(t.a[3][2]),
     );
     // Written out: `[0, 1, 2, 3].map(..)` stays a call for eight lanes.
-    let hb = [h * a(t.b[0]), h * a(t.b[1]), h * a(t.b[2]), h * a(t.b[3])];
+    // Gill's first and last weights are both 1/6: one product for the two (k₁ + k₄).
+    const { assert!(GILL.b[0] == GILL.b[3]) };
+    let hb = [h * a(t.b[0]), h * a(t.b[1]), h * a(t.b[2])];
     each_index!(unroll, 0..M, |i| stage[i] = y[i] + h10 * f0[i]);
     field(c, kind, stage, &at(c, &ph0, rot, 0, stage), k2);
     each_index!(unroll, 0..M, |i| stage[i] =
@@ -433,8 +448,8 @@ pub fn substep<L: Lane, const M: usize, const FRESH: bool>(
         y[i] + (h31 * k2[i] + h32 * k3[i]));
     field(c, kind, stage, &at(c, &ph0, rot, 1, stage), k4);
     let out = stage;
-    each_index!(unroll, 0..M, |i| out[i] = y[i]
-        + (hb[0] * f0[i] + hb[1] * k2[i] + hb[2] * k3[i] + hb[3] * k4[i]));
+    each_index!(unroll, 0..M, |i| out[i] =
+        y[i] + (hb[0] * (f0[i] + k4[i]) + hb[1] * k2[i] + hb[2] * k3[i]));
 }
 
 /// Whether the step `y → y1` crosses a backlash boundary Δₖ = ±b: the sign test of the
