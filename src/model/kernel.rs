@@ -5,13 +5,17 @@
 //! single-trajectory substep with lane `k`'s coefficients.
 //!
 //! The substep evaluates the field four times as [`crate::solver::gill_step`] does, with
-//! two savings that are not arithmetic of the model:
+//! savings that are not arithmetic of the model:
 //! - in time excitation the mesh phase advances at the constant rate ω, so the sines and
 //!   cosines at the stage nodes c = ½ and c = 1 are rotations of those at the start by the
 //!   angles ½hω and hω (whose sines and cosines are computed once per step size): one
 //!   sine/cosine pair per substep instead of four (equal to the per-stage values to a few
 //!   units in the last place);
-//! - fixed-size arrays throughout, no copies of the state per stage.
+//! - fixed-size arrays throughout, no copies of the state per stage, and nothing initialised
+//!   per substep ([`Stages`]);
+//! - products made once: the gains times the projections per model
+//!   (`ReducedGear::gain_u`), and Gill's weight 1/6 of both k₁ and k₄ applied to their sum
+//!   (9 products per evaluation and one per state fewer: 61 of a plain substep's).
 
 use super::dynamics::{state::*, ReducedGear, NQ, NX, NY};
 use super::parameters::Excitation;
@@ -49,8 +53,8 @@ pub struct Coeffs<L> {
     pub(crate) neg_two_xi_b_omega: [L; 9],
     pub(crate) omega_sq: [L; 9],
     pub(crate) u: [[L; 9]; 2],
-    /// gainₖ uⱼₖ: the mesh forces' coefficients in the accelerations, one product
-    /// per substep saved on each coordinate.
+    /// gainₖ uⱼₖ (`ReducedGear::gain_u`): the mesh forces' coefficients in the
+    /// accelerations, one product per coordinate and evaluation saved.
     pub(crate) gain_u: [[L; 9]; 2],
     pub(crate) direct: [L; 2],
     pub(crate) cross: L,
