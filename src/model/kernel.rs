@@ -227,12 +227,12 @@ fn rotate<L: Lane>(p: &Phases<L>, r: &Rotation<L>, j: usize) -> Phases<L> {
 }
 
 /// The 22 derivatives of the oscillator `q`: the rates (copied) and the accelerations of
-/// the 11 coordinates (as `ReducedGear::accelerations`, with the gains times the projections made
-/// once per model: nine products fewer per evaluation). The
-/// copies are interleaved with the accelerations in straight-line code, not a loop: the
-/// compiler may turn a loop's copies (or a block copy) into a call to `memcpy`, with a spill
-/// of every vector register around it (on four AVX2 lanes, in some builds, 10 % of a
-/// substep's instructions).
+/// the 11 coordinates, as `ReducedGear::accelerations` computes them (the gains times the
+/// projections made once per model: nine products fewer per evaluation). The copies are
+/// interleaved with the accelerations in straight-line code, not a loop: the compiler may
+/// turn a loop's copies (or a block copy) into a call to `memcpy`, with a spill of every
+/// vector register around it (10 % of a four-lane AVX2 substep's instructions in one version
+/// of this code).
 #[inline(always)]
 fn derivatives<L: Lane>(c: &Coeffs<L>, q: &[L], p: [L; 2], forcing: [L; 2], dq: &mut [L]) {
     let (rates, acc) = dq[..NX].split_at_mut(NQ);
