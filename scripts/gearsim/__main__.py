@@ -1,7 +1,5 @@
-"""``python -m gearsim``: the ``gear`` command line (:mod:`gearsim.cli`)."""
+"""``python -m gearsim``: the ``gear`` command line (:func:`gearsim.cli.console`)."""
 
-import sys
+from .cli import console
 
-from .cli import main
-
-sys.exit(main())
+console()

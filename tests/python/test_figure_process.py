@@ -4,6 +4,7 @@ is drawn here, so nothing is lost; it never outlives its parent's interest in it
 
 from __future__ import annotations
 
+import json
 import os
 import pathlib
 import shutil
@@ -191,3 +192,41 @@ def test_a_helper_that_does_not_answer_in_time_is_stopped(no_matplotlib_here, mo
     assert fp.fallback == "no answer within 1 s"
     assert proc.poll() is not None  # stopped
     assert 3.5 < elapsed < 20, elapsed  # waited 1 s, then made the call here
+
+
+def test_gear_plane_starts_its_helper_before_it_loads_the_harness():
+    # The gear program (gearsim.cli.console) starts the helper first of all: importing the
+    # command line and starting it load no subcommand, no validation, no numerical library.
+    code = """
+import json, sys
+import gearsim.cli as cli
+fp = cli.early_figures(["plane", "CombiningGear", "--x", "En:0.1:0.6:2", "--out", "o"])
+loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("gearsim", "numpy", "fmpy"))
+alive = fp.proc is not None and fp.proc.poll() is None
+others = [cli.early_figures(a) for a in (["sweep", "--out", "o"], ["plane", "--help"], [])]
+fp.close()
+print(json.dumps([loaded, alive, others]))
+"""
+    env = {**os.environ, "GEARSIM_FIGURE_PROCESS": "1"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    loaded, alive, others = json.loads(r.stdout)
+    assert alive
+    assert others == [None, None, None]
+    assert set(loaded) <= {"gearsim", "gearsim.cli", "gearsim.plot", "gearsim.plot.process"}, \
+        loaded
+
+
+def test_a_refused_command_line_stops_the_early_helper(no_matplotlib_here, capsys):
+    from gearsim.cli import early_figures, main
+
+    argv = ["plane", "CombiningGear", "--no-such-option"]
+    fp = early_figures(argv)
+    proc = fp.proc
+    assert proc is not None and proc.poll() is None
+    with pytest.raises(SystemExit) as stop:
+        main(argv, early=fp)
+    assert stop.value.code == 2
+    assert "gear plane: error" in capsys.readouterr().err
+    assert fp.proc is None and proc.poll() is not None

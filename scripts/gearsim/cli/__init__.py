@@ -11,21 +11,20 @@ results folder). Run ``./scripts/gear SUBCOMMAND --help``.
 This layer parses arguments and calls the package; nothing else in the package imports it.
 Building the parser loads no numerical library: each subcommand imports what it needs when it
 runs (``gear plane`` loads dask only when it uses a cluster, matplotlib only for the figure).
+Importing this module loads nothing of the harness either (the subcommands' modules load when
+the parser is built): :func:`console` starts ``gear plane``'s figure process first of all.
 """
 
 from __future__ import annotations
 
-import argparse
 import atexit
 import os
 import sys
 import threading
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
-from ..settings import UsageError
-from ..validate import EXIT_USAGE, add_size_option, check_command
-from . import basins, continue_, couple, curves, orbit, paper, plane, report, sweep
-from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
+if TYPE_CHECKING:
+    import argparse
 
 __all__ = ["main", "console", "build_parser"]
 
@@ -34,7 +33,17 @@ __all__ = ["main", "console", "build_parser"]
 LOCKED = ("sweep", "plane", "basins", "orbit", "continue", "curves", "paper", "couple")
 
 
+#: The commands whose figure is drawn by a helper process (:mod:`gearsim.plot.process`) that
+#: :func:`console` starts before anything else is imported, with the command's ``prepare``.
+EARLY_FIGURES = ("plane",)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    import argparse
+
+    from ..validate import add_size_option
+    from . import basins, continue_, couple, curves, orbit, paper, plane, report, sweep
+
     ap = argparse.ArgumentParser(
         prog="gear",
         description="Analysis harness of the CombiningGear FMU (and any gear FMU with the same "
@@ -77,7 +86,8 @@ def console() -> None:
     and tearing down an interpreter with numpy, fmpy and netCDF4 loaded (a last garbage
     collection of everything, HDF5's own exit) took 0.13–0.25 s of a 2-second plane."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    code = main()
+    early = early_figures(sys.argv[1:])
+    code = main() if early is None else main(early=early)
     others = [t for t in threading.enumerate()
               if t is not threading.main_thread() and not t.daemon and t.is_alive()]
     if others:
@@ -91,22 +101,52 @@ def console() -> None:
     os._exit(code)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def early_figures(argv: Sequence[str]):
+    """For a command of :data:`EARLY_FIGURES` (not asked for its help), the helper process
+    that draws its figure, started now (:class:`gearsim.plot.process.FigureProcess`): it
+    imports matplotlib while this process imports the harness and parses the arguments, which
+    moves a 2 × 1 plane's end forward by the time those take (0.1–0.2 s). None otherwise."""
+    if not argv or argv[0] not in EARLY_FIGURES or any(a in ("-h", "--help") for a in argv):
+        return None
+    from ..plot.process import FigureProcess
+
+    return FigureProcess()
+
+
+def main(argv: Sequence[str] | None = None, *, early=None) -> int:
     """Parse, validate (a refusal: one line, exit status 2, nothing written), then run. User
     errors at run time (a full or read-only disk, an unreachable cluster) are one line with
     status 1; an internal error is a one-line summary and the path of a log with the traceback;
-    Ctrl-C and SIGTERM stop once, with status 130 and 143."""
-    ap = build_parser()
-    args = ap.parse_args(argv)
+    Ctrl-C and SIGTERM stop once, with status 130 and 143. ``early``: what :func:`console`
+    started for the command before parsing it (:func:`early_figures`), used in place of the
+    command's ``prepare`` and stopped when the command returns."""
+    try:
+        ap = build_parser()
+        args = ap.parse_args(argv)
+    except BaseException:
+        if early is not None:
+            early.close()  # a usage error or --help: nothing to draw
+        raise
+    return _run(args, argv, early)
+
+
+def _run(args: argparse.Namespace, argv: Sequence[str] | None, early) -> int:
+    from ..settings import UsageError
+    from ..validate import EXIT_USAGE, check_command
+    from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
+
     prog = f"gear {args.command}"
     checked: dict = {}
     # What a command starts before its inputs are checked (``gear plane``: the process that
     # draws its figure imports matplotlib meanwhile); stopped when the command returns.
     prepare = getattr(args, "prepare", None)
-    args.early = None
+    if early is not None and prepare is None:
+        early.close()  # parsed as another command than the one it was started for
+        early = None
+    args.early = early
     with stop_signals() as stopped:
         try:
-            if prepare is not None:
+            if prepare is not None and args.early is None:
                 args.early = prepare(args)
             path = None
             if getattr(args, "fmu", None) is not None and hasattr(args, "settings"):
