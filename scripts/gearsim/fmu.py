@@ -159,14 +159,19 @@ def model_description(path: str | os.PathLike):
 def read_description_cached(path: str | os.PathLike):
     """fmpy's ``read_model_description`` of ``path`` (validated), or the same object as it
     was pickled after an earlier parse of the same ``modelDescription.xml`` by the same fmpy
-    and Python (the key: their versions and the SHA-256 of the XML) in the user's cache
-    folder (:func:`cache_dir`): 0.08–0.10 s to load against 0.16–0.23 s to parse
-    CombiningGear's. A cache entry that does not load is parsed again and rewritten; without
-    a usable cache folder every call parses."""
+    and Python (the key: their versions, the SHA-256 of the XML and the entry's format) in the
+    user's cache folder (:func:`cache_dir`). The entry is pickled by columns
+    (:mod:`gearsim.columns`): 0.054–0.062 s to load CombiningGear's on a 2 GHz Zen, against
+    0.145–0.155 s as a plain pickle and 0.16–0.23 s to parse on a faster machine (0.08–0.10 s
+    there as a plain pickle). A description the columns do not support is pickled plainly. A
+    cache entry that does not load is parsed again and rewritten; without a usable cache
+    folder every call parses."""
     import pickle
     import zipfile
 
     import fmpy
+
+    from . import columns
 
     # The parse makes some 40 000 objects, none of them garbage: collecting meanwhile only
     # walks them again (a tenth of the parse's time).
@@ -184,10 +189,15 @@ def read_description_cached(path: str | os.PathLike):
             if xml is not None:
                 key = hashlib.sha256(
                     f"fmpy {fmpy.__version__} python {sys.version_info[:2]} pickle "
-                    f"{pickle.HIGHEST_PROTOCOL}\n".encode() + xml).hexdigest()[:32]
+                    f"{pickle.HIGHEST_PROTOCOL} {columns.FORMAT}\n".encode()
+                    + xml).hexdigest()[:32]
                 entry = folder / f"description-{key}.pickle"
                 try:
-                    md = pickle.loads(entry.read_bytes())
+                    data = entry.read_bytes()
+                    try:
+                        md = columns.loads(data)
+                    except ValueError:  # pickled plainly (the columns refused it)
+                        md = pickle.loads(data)
                     if type(md).__name__ == "ModelDescription":
                         return md
                 except Exception:  # noqa: BLE001 - missing, partial or stale: parse again
@@ -195,7 +205,11 @@ def read_description_cached(path: str | os.PathLike):
         md = read_model_description(str(path))
         if entry is not None:
             try:
-                atomic.write_bytes(entry, pickle.dumps(md, protocol=pickle.HIGHEST_PROTOCOL))
+                try:
+                    data = columns.dumps(md)
+                except TypeError:  # a value the columns do not support
+                    data = pickle.dumps(md, protocol=pickle.HIGHEST_PROTOCOL)
+                atomic.write_bytes(entry, data)
                 _trim_cache(folder, "description-*.pickle", CACHED_DESCRIPTIONS)
             except Exception:  # noqa: BLE001 - a cache that cannot be written is not used
                 pass

@@ -24,8 +24,8 @@ PACKAGE = REPO_ROOT / "scripts" / "gearsim"
 
 #: The layers, lowest first: a module may import its own layer and the layers before it.
 LAYERS = (
-    ("gearsim.paths", "gearsim.settings", "gearsim.atomic", "gearsim.outlock", "gearsim.fmilog",
-     "gearsim.progress", "gearsim.fmu", "gearsim.validate"),
+    ("gearsim.paths", "gearsim.columns", "gearsim.settings", "gearsim.atomic", "gearsim.outlock",
+     "gearsim.fmilog", "gearsim.progress", "gearsim.fmu", "gearsim.validate"),
     ("gearsim.compute",),
     ("gearsim.orbits",),
     ("gearsim.store",),
@@ -147,7 +147,7 @@ assert len(res["class"]) == 2
     loaded = _loaded_after(code)
     ours = {n for n in loaded if n.startswith("gearsim.")}
     allowed = {"gearsim.paths", "gearsim.settings", "gearsim.atomic", "gearsim.fmilog",
-               "gearsim.fmu"}
+               "gearsim.fmu", "gearsim.columns"}
     assert {n for n in ours if n not in allowed and not n.startswith("gearsim.compute")} \
         == set(), ours
     assert not loaded & set(HEAVY), loaded & set(HEAVY)
