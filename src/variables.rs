@@ -426,20 +426,21 @@ impl ModelInfo {
     /// The instantiation token: a UUID-formatted hash of everything in the variable table
     /// and the identifier, so it changes exactly when the table does.
     pub fn guid(&self) -> String {
-        use std::fmt::Write as _;
-        // The text is hashed as it is formatted (two FNV-1a hashes at once), never built:
-        // CombiningGear's table formats to about 1.5 MB, which took 9 ms per instantiation.
+        // Two FNV-1a hashes at once of every field's bytes (`Variable::feed_guid`), not of a
+        // formatted text: formatting CombiningGear's 5 781 variables (their reals above all)
+        // took 8.7–9.3 ms per instantiation, which checks the GUID it is given against this.
         let mut h = Fnv1a2 {
             h1: 0xcbf2_9ce4_8422_2325,
             h2: 0x8422_2325_cbf2_9ce4,
         };
-        h.feed(self.identifier.as_bytes());
+        h.text(self.identifier);
+        h.word(self.variables.len() as u64);
         for v in self.variables {
-            // Writing into the hasher cannot fail.
-            let _ = write!(h, "|{v:?}");
+            v.feed_guid(&mut h);
         }
+        h.word(self.event_indicators.len() as u64);
         for e in self.event_indicators {
-            let _ = write!(h, "|event indicator {e}");
+            h.text(e);
         }
         let Fnv1a2 { h1, h2 } = h;
         format!(
@@ -453,24 +454,96 @@ impl ModelInfo {
     }
 }
 
-/// Two FNV-1a hashes (from two offset bases) of the text written into it.
+impl Variable {
+    /// Every field into the GUID's hash, each text after its length and each choice of an
+    /// enum as its position, so no two tables feed the same bytes. The fields are taken
+    /// apart by name: a field added to [`Variable`] does not compile until it is fed here.
+    fn feed_guid(&self, h: &mut Fnv1a2) {
+        let Variable {
+            vr,
+            name,
+            ty,
+            causality,
+            variability,
+            initial,
+            start,
+            unit,
+            display_unit,
+            range,
+            description,
+            derivative_of,
+        } = *self;
+        h.word(u64::from(vr));
+        h.text(name);
+        h.word(ty as u64);
+        h.word(causality as u64);
+        h.word(variability as u64);
+        h.word(initial.map_or(0, |i| 1 + i as u64));
+        match start {
+            Start::None => h.word(0),
+            Start::Real(x) => {
+                h.word(1);
+                h.word(x.to_bits());
+            }
+            Start::Integer(i) => {
+                h.word(2);
+                h.word(u64::from(i as u32));
+            }
+            Start::Boolean(b) => {
+                h.word(3);
+                h.word(u64::from(b));
+            }
+        }
+        for text in [unit, display_unit] {
+            match text {
+                None => h.word(0),
+                Some(t) => {
+                    h.word(1);
+                    h.text(t);
+                }
+            }
+        }
+        let Range { min, max } = range;
+        for bound in [min, max] {
+            match bound {
+                Bound::None => h.word(0),
+                Bound::Inclusive(x) => {
+                    h.word(1);
+                    h.word(x.to_bits());
+                }
+                Bound::Exclusive(x) => {
+                    h.word(2);
+                    h.word(x.to_bits());
+                }
+            }
+        }
+        h.text(description);
+        h.word(derivative_of.map_or(0, |s| 1 + u64::from(s)));
+    }
+}
+
+/// Two FNV-1a hashes (from two offset bases) of the bytes fed into it.
 struct Fnv1a2 {
     h1: u64,
     h2: u64,
 }
 
 impl Fnv1a2 {
-    /// FNV-1a's state is its hash so far: each text continues from it.
+    /// FNV-1a's state is its hash so far: each feed continues from it.
     fn feed(&mut self, bytes: &[u8]) {
         self.h1 = fnv1a64(bytes, self.h1);
         self.h2 = fnv1a64(bytes, self.h2);
     }
-}
 
-impl std::fmt::Write for Fnv1a2 {
-    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+    /// A number, as its eight little-endian bytes.
+    fn word(&mut self, x: u64) {
+        self.feed(&x.to_le_bytes());
+    }
+
+    /// A text, after its length.
+    fn text(&mut self, s: &str) {
+        self.word(s.len() as u64);
         self.feed(s.as_bytes());
-        Ok(())
     }
 }
 
