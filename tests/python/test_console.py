@@ -78,3 +78,14 @@ def test_numpy_loaded_by_the_program_starts_no_blas_threads():
     assert alone.stdout == "1"
     told = _console(body, env={"OPENBLAS_NUM_THREADS": "2"})
     assert told.stdout == "2"  # the check can fail: two BLAS threads when asked for
+
+
+def test_the_commands_it_knows_while_it_starts_are_the_parser_s():
+    import argparse
+
+    import gearsim.cli as cli
+
+    sub = next(a for a in cli.build_parser()._actions
+               if isinstance(a, argparse._SubParsersAction))
+    assert sorted(cli.COMMANDS) == sorted(sub.choices)
+    assert set(cli.EARLY_FIGURES) <= set(cli.COMMANDS)

@@ -824,6 +824,36 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+def _figure_helper(pid: int) -> bool:
+    """Whether process ``pid`` is gear plane's figure helper (gearsim.plot.process)."""
+    try:
+        return b"gearsim.plot.process" in pathlib.Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_command_starts_stops_it_cleanly(tmp_path, sig, status):
+    # gear plane starts its figure's helper before it imports the harness or parses its
+    # arguments: a signal then (or a moment later) is the one line and the status of any stop.
+    if not pathlib.Path("/proc/self/stat").is_file():
+        pytest.skip("needs /proc to see the helper start")
+    out = tmp_path / "plane"
+    cmd = [str(GEAR), "plane", str(fmu_path()), "--x", "En:0.3:1.6:6", "--y", "b:0:0.12:4",
+           "--transient", "6000", "--record", "64", "--lyapunov", "0", "--no-progress", *FAST,
+           "--out", str(out)]
+
+    def helper_started(proc) -> bool:
+        return any(_figure_helper(c) for c in _children(proc.pid))
+
+    code, err = _interrupt(cmd, helper_started, sig, wait=120, poll=0.002)
+    assert code == status, err
+    assert "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == f"gear plane: stopped by {sig.name}", err
+    assert not (out / "plane.nc").exists()
+
+
 def test_ctrl_c_while_a_local_cluster_starts_stops_it_cleanly(tmp_path):
     pytest.importorskip("distributed")
     if not pathlib.Path("/proc/self/stat").is_file():
@@ -838,7 +868,9 @@ def test_ctrl_c_while_a_local_cluster_starts_stops_it_cleanly(tmp_path):
 
     def starting(proc) -> bool:
         if "python" in os.path.basename(os.readlink(f"/proc/{proc.pid}/exe")):
-            workers[:] = _children(proc.pid)  # the cluster's first processes are starting
+            # The cluster's first processes are starting (the figure's helper, started first
+            # of all, is not one of them).
+            workers[:] = [c for c in _children(proc.pid) if not _figure_helper(c)]
         return bool(workers)
 
     def not_started() -> None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import signal
 import sys
 import threading
 from typing import TYPE_CHECKING, Sequence
@@ -33,6 +34,9 @@ __all__ = ["main", "console", "build_parser"]
 LOCKED = ("sweep", "plane", "basins", "orbit", "continue", "curves", "paper", "couple")
 
 
+#: The subcommands (:func:`build_parser`).
+COMMANDS = ("sweep", "plane", "basins", "paper", "couple", "ssp", "report", "orbit",
+            "continue", "curves")
 #: The commands whose figure is drawn by a helper process (:mod:`gearsim.plot.process`) that
 #: :func:`console` starts before anything else is imported, with the command's ``prepare``.
 EARLY_FIGURES = ("plane",)
@@ -84,10 +88,33 @@ def console() -> None:
     non-daemon thread runs, the process ends with :func:`os._exit` after the ``atexit``
     handlers and a flush of the standard streams: every file is written and closed by then,
     and tearing down an interpreter with numpy, fmpy and netCDF4 loaded (a last garbage
-    collection of everything, HDF5's own exit) took 0.13–0.25 s of a 2-second plane."""
+    collection of everything, HDF5's own exit) took 0.13–0.25 s of a 2-second plane.
+
+    From its first line Ctrl-C and SIGTERM stop it as they stop a command
+    (:func:`gearsim.cli.common.stop_signals`, which takes over once the arguments are
+    parsed): while it starts (the figure's helper, the imports, the parser) a signal ends it
+    with the same one line ``gear COMMAND: stopped by SIGINT`` and status 130 or 143, nothing
+    written yet, instead of a traceback (SIGINT) or an end by the signal (SIGTERM); a Ctrl-C
+    its parent ignored is taken all the same, as the command takes it later."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    early = early_figures(sys.argv[1:])
-    code = main() if early is None else main(early=early)
+    argv = sys.argv[1:]
+    got: list[int] = []
+
+    def starting(signum, _frame) -> None:
+        if not got:  # once: later signals while it winds down are ignored
+            got.append(signum)
+            raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, starting)
+    try:
+        early = early_figures(argv)
+        code = main() if early is None else main(early=early)
+    except KeyboardInterrupt:
+        signum = got[0] if got else int(signal.SIGINT)
+        command = f" {argv[0]}" if argv and argv[0] in COMMANDS else ""
+        print(f"gear{command}: stopped by {signal.Signals(signum).name}", file=sys.stderr)
+        code = 128 + signum
     others = [t for t in threading.enumerate()
               if t is not threading.main_thread() and not t.daemon and t.is_alive()]
     if others:
@@ -127,7 +154,12 @@ def main(argv: Sequence[str] | None = None, *, early=None) -> int:
         if early is not None:
             early.close()  # a usage error or --help: nothing to draw
         raise
-    return _run(args, argv, early)
+    try:
+        return _run(args, argv, early)
+    except BaseException:
+        if early is not None:
+            early.close()  # stopped before the command's own handling began
+        raise
 
 
 def _run(args: argparse.Namespace, argv: Sequence[str] | None, early) -> int:
