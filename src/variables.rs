@@ -479,21 +479,12 @@ impl Variable {
         h.word(causality as u64);
         h.word(variability as u64);
         h.word(initial.map_or(0, |i| 1 + i as u64));
-        match start {
-            Start::None => h.word(0),
-            Start::Real(x) => {
-                h.word(1);
-                h.word(x.to_bits());
-            }
-            Start::Integer(i) => {
-                h.word(2);
-                h.word(u64::from(i as u32));
-            }
-            Start::Boolean(b) => {
-                h.word(3);
-                h.word(u64::from(b));
-            }
-        }
+        h.choice(match start {
+            Start::None => (0, None),
+            Start::Real(x) => (1, Some(x.to_bits())),
+            Start::Integer(i) => (2, Some(u64::from(i as u32))),
+            Start::Boolean(b) => (3, Some(u64::from(b))),
+        });
         for text in [unit, display_unit] {
             match text {
                 None => h.word(0),
@@ -505,17 +496,11 @@ impl Variable {
         }
         let Range { min, max } = range;
         for bound in [min, max] {
-            match bound {
-                Bound::None => h.word(0),
-                Bound::Inclusive(x) => {
-                    h.word(1);
-                    h.word(x.to_bits());
-                }
-                Bound::Exclusive(x) => {
-                    h.word(2);
-                    h.word(x.to_bits());
-                }
-            }
+            h.choice(match bound {
+                Bound::None => (0, None),
+                Bound::Inclusive(x) => (1, Some(x.to_bits())),
+                Bound::Exclusive(x) => (2, Some(x.to_bits())),
+            });
         }
         h.text(description);
         h.word(derivative_of.map_or(0, |s| 1 + u64::from(s)));
@@ -538,6 +523,14 @@ impl Fnv1a2 {
     /// A number, as its eight little-endian bytes.
     fn word(&mut self, x: u64) {
         self.feed(&x.to_le_bytes());
+    }
+
+    /// An enum's choice: its position, then the value it carries, if any.
+    fn choice(&mut self, (position, value): (u64, Option<u64>)) {
+        self.word(position);
+        if let Some(v) = value {
+            self.word(v);
+        }
     }
 
     /// A text, after its length.

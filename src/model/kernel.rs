@@ -100,6 +100,11 @@ impl<L: Lane> Coeffs<L> {
         macro_rules! put_arr {
             ($($f:ident),*) => { $( for (d, s) in self.$f.iter_mut().zip(c.$f) { d.set(k, s); } )* };
         }
+        macro_rules! put_rows {
+            ($($f:ident),*) => { $( for (du, su) in self.$f.iter_mut().zip(c.$f) {
+                for (d, s) in du.iter_mut().zip(su) { d.set(k, s); }
+            } )* };
+        }
         put!(
             mk,
             b,
@@ -121,16 +126,7 @@ impl<L: Lane> Coeffs<L> {
             omega_sq,
             direct
         );
-        for (du, su) in self.u.iter_mut().zip(c.u) {
-            for (d, s) in du.iter_mut().zip(su) {
-                d.set(k, s);
-            }
-        }
-        for (du, su) in self.gain_u.iter_mut().zip(c.gain_u) {
-            for (d, s) in du.iter_mut().zip(su) {
-                d.set(k, s);
-            }
-        }
+        put_rows!(u, gain_u);
     }
 
     /// Every lane set from `c`.

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import atexit
 import os
-import signal
 import sys
 import threading
 from typing import TYPE_CHECKING, Sequence
@@ -91,41 +90,34 @@ def console() -> None:
     collection of everything, HDF5's own exit) took 0.13–0.25 s of a 2-second plane.
 
     From its first line Ctrl-C and SIGTERM stop it as they stop a command
-    (:func:`gearsim.cli.common.stop_signals`, which takes over once the arguments are
-    parsed): while it starts (the figure's helper, the imports, the parser) a signal ends it
-    with the same one line ``gear COMMAND: stopped by SIGINT`` and status 130 or 143, nothing
-    written yet, instead of a traceback (SIGINT) or an end by the signal (SIGTERM); a Ctrl-C
-    its parent ignored is taken all the same, as the command takes it later."""
+    (:func:`gearsim.cli.stops.stop_signals`, which the command sets up again once its arguments
+    are parsed): while it starts (the figure's helper, the imports, the parser) a signal ends
+    it with the same one line ``gear COMMAND: stopped by SIGINT`` and status 130 or 143,
+    nothing written yet, instead of a traceback (SIGINT) or an end by the signal (SIGTERM).
+    """
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from .stops import stop_signals
+
     argv = sys.argv[1:]
-    got: list[int] = []
-
-    def starting(signum, _frame) -> None:
-        if not got:  # once: later signals while it winds down are ignored
-            got.append(signum)
-            raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, starting)
-    try:
-        early = early_figures(argv)
-        code = main() if early is None else main(early=early)
-    except KeyboardInterrupt:
-        signum = got[0] if got else int(signal.SIGINT)
-        command = f" {argv[0]}" if argv and argv[0] in COMMANDS else ""
-        print(f"gear{command}: stopped by {signal.Signals(signum).name}", file=sys.stderr)
-        code = 128 + signum
-    others = [t for t in threading.enumerate()
-              if t is not threading.main_thread() and not t.daemon and t.is_alive()]
-    if others:
-        sys.exit(code)  # they are waited for as at any exit
-    atexit._run_exitfuncs()
-    for stream in (sys.stdout, sys.stderr):
+    with stop_signals() as stopped:
         try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    os._exit(code)
+            early = early_figures(argv)
+            code = main() if early is None else main(early=early)
+        except KeyboardInterrupt:  # stopped before the command's own handling began
+            command = f" {argv[0]}" if argv and argv[0] in COMMANDS else ""
+            print(f"gear{command}: {stopped.reason or 'interrupted'}", file=sys.stderr)
+            code = stopped.status
+        others = [t for t in threading.enumerate()
+                  if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+        if others:
+            sys.exit(code)  # they are waited for as at any exit
+        atexit._run_exitfuncs()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
 
 
 def early_figures(argv: Sequence[str]):
@@ -148,24 +140,18 @@ def main(argv: Sequence[str] | None = None, *, early=None) -> int:
     started for the command before parsing it (:func:`early_figures`), used in place of the
     command's ``prepare`` and stopped when the command returns."""
     try:
-        ap = build_parser()
-        args = ap.parse_args(argv)
+        return _run(build_parser().parse_args(argv), argv, early)
     except BaseException:
         if early is not None:
-            early.close()  # a usage error or --help: nothing to draw
-        raise
-    try:
-        return _run(args, argv, early)
-    except BaseException:
-        if early is not None:
-            early.close()  # stopped before the command's own handling began
+            early.close()  # refused, asked for --help, or stopped before the command ran
         raise
 
 
 def _run(args: argparse.Namespace, argv: Sequence[str] | None, early) -> int:
     from ..settings import UsageError
     from ..validate import EXIT_USAGE, check_command
-    from .common import checked_settings, describe_os_error, fmu_spec, internal_error, stop_signals
+    from .common import checked_settings, describe_os_error, fmu_spec, internal_error
+    from .stops import stop_signals
 
     prog = f"gear {args.command}"
     checked: dict = {}
